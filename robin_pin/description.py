@@ -1,0 +1,178 @@
+"""The ROBIN description (xacro in ``description/``) expanded in-process and loaded into Pinocchio.
+
+Variants (report Tables 1 and 2):
+
+- ``full``: 13 DoF (7 + 2 * ``cells``), Table 2 and the end-effector compensation T_e^13;
+  ``dh_0`` is the world frame, its z axis the pipe axis.
+- ``conventional``: Table 2 rows 1-7 alone, ``ee`` = ``dh_7``.
+- ``alternative``: the snake of Table 1 alone (2 * ``cells`` DoF) on the base compensation
+  T_0^b (``base``, identity by default), ``ee`` = ``dh_<n>``. Its cell lengths are named as in
+  the full robot: Table 1's L2, L3, L4 are ``L5``, ``L6``, ``L7`` here, so that one parameter
+  set describes one physical robot in every variant.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import numbers
+import xml.dom.minidom
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import xacro
+
+from robin_pin.exceptions import ParameterError
+
+VARIANTS: tuple[str, ...] = ("full", "conventional", "alternative")
+LENGTHS: tuple[str, ...] = ("L1", "L2", "L3", "L4", "L5", "L6", "L7")
+LIMITS: tuple[str, ...] = (
+    "rail_limit",
+    "arm_limit",
+    "cell_limit",
+    "rail_velocity",
+    "arm_velocity",
+    "cell_velocity",
+)
+#: Keyword parameters of :func:`load` besides ``variant`` (all but ``base`` are xacro args).
+PARAMETERS: tuple[str, ...] = ("pipe_radius", *LENGTHS, *LIMITS, "cells", "base")
+
+
+def description_dir() -> Path:
+    """The installed ``description/`` folder (urdf/, srdf/, README.md)."""
+    return Path(str(resources.files("robin_description")))
+
+
+def _xacro_path(kind: str) -> Path:
+    return description_dir() / kind / f"robin.{kind}.xacro"
+
+
+@functools.cache
+def default_parameters() -> dict[str, float]:
+    """The defaults of the numeric xacro arguments, read from ``urdf/robin.urdf.xacro``."""
+    doc = xml.dom.minidom.parse(str(_xacro_path("urdf")))
+    args = {
+        node.getAttribute("name"): node.getAttribute("default")
+        for node in doc.getElementsByTagName("xacro:arg")
+    }
+    out: dict[str, float] = {name: float(args[name]) for name in ("pipe_radius", *LENGTHS, *LIMITS)}
+    out["cells"] = int(args["cells"])
+    return out
+
+
+def _positive_finite(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ParameterError(f"{name} must be a real number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value) or value <= 0.0:
+        raise ParameterError(f"{name} must be finite and > 0, got {value!r}")
+    return value
+
+
+def _base_mappings(base: object) -> dict[str, str]:
+    matrix = base.homogeneous if isinstance(base, pin.SE3) else np.asarray(base, dtype=float)
+    if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
+        raise ParameterError(f"base must be a pin.SE3 or a finite (4, 4) matrix, got {base!r}")
+    rotation = matrix[:3, :3]
+    if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-9) or np.linalg.det(rotation) < 0:
+        raise ParameterError(f"base rotation is not a rotation matrix: {rotation.tolist()}")
+    rpy = pin.rpy.matrixToRpy(rotation)
+    return {
+        "base_xyz": " ".join(repr(float(x)) for x in matrix[:3, 3]),
+        "base_rpy": " ".join(repr(float(x)) for x in rpy),
+    }
+
+
+def _mappings(variant: str, params: dict[str, object]) -> tuple[tuple[str, str], ...]:
+    """Check the loader's keyword parameters; return them as sorted xacro mappings."""
+    if variant not in VARIANTS:
+        raise ParameterError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}")
+    unknown = sorted(set(params) - set(PARAMETERS))
+    if unknown:
+        raise ParameterError(
+            f"unknown parameter(s) {', '.join(map(repr, unknown))}; valid: {', '.join(PARAMETERS)}"
+        )
+    values = {**default_parameters()}
+    mappings = {"variant": variant}
+    for name, value in params.items():
+        if name == "base":
+            if variant != "alternative":
+                raise ParameterError(
+                    f"base applies to the alternative variant only (frame 0 of {variant!r} is "
+                    "the world frame on the pipe axis)"
+                )
+            mappings.update(_base_mappings(value))
+        elif name == "cells":
+            if variant == "conventional":
+                raise ParameterError("cells does not apply to the conventional variant")
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+                raise ParameterError(f"cells must be an integer >= 1, got {value!r}")
+            values["cells"] = int(value)
+        else:
+            values[name] = _positive_finite(name, value)
+    if variant != "alternative" and values["L1"] <= values["pipe_radius"]:
+        raise ParameterError(
+            f"L1 = {values['L1']!r} m must exceed pipe_radius = {values['pipe_radius']!r} m "
+            "(joint 2 sits at distance L1 from the pipe axis)"
+        )
+    if values["rail_limit"] < math.pi:
+        raise ParameterError(
+            f"rail_limit = {values['rail_limit']!r} rad must be >= pi: the rail travel allows "
+            "at least a full turn round the pipe"
+        )
+    mappings.update({name: repr(value) for name, value in values.items()})
+    return tuple(sorted(mappings.items()))
+
+
+@functools.lru_cache(maxsize=64)
+def _expand(kind: str, mappings: tuple[tuple[str, str], ...]) -> str:
+    try:
+        doc = xacro.process_file(str(_xacro_path(kind)), mappings=dict(mappings))
+    except xacro.XacroException as error:  # only reachable through the xacro checks themselves
+        raise ParameterError(str(error)) from error
+    return doc.toprettyxml(indent="  ")
+
+
+def urdf_string(variant: str = "full", **params: object) -> str:
+    """The expanded URDF of ``variant`` with the given parameters (see :data:`PARAMETERS`).
+
+    Lengths in [m], limits in [rad] and [rad/s]; ``base`` is a ``pin.SE3`` (alternative only).
+    """
+    return _expand("urdf", _mappings(variant, params))
+
+
+def srdf_string(variant: str = "full", **params: object) -> str:
+    """The expanded SRDF (``home`` posture, disabled collision pairs) of ``variant``."""
+    return _expand("srdf", _mappings(variant, params))
+
+
+@functools.lru_cache(maxsize=64)
+def _build(mappings: tuple[tuple[str, str], ...]):
+    urdf = _expand("urdf", mappings)
+    srdf = _expand("srdf", mappings)
+    model = pin.buildModelFromXML(urdf)
+    collision = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.COLLISION)
+    visual = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.VISUAL)
+    collision.addAllCollisionPairs()
+    pin.removeCollisionPairsFromXML(model, collision, srdf)
+    pin.loadReferenceConfigurationsFromXML(model, srdf)
+    return model, collision, visual
+
+
+def load(variant: str = "full", **params: object) -> pin.RobotWrapper:
+    """Load a ROBIN variant into a ``pin.RobotWrapper`` with collision and visual models.
+
+    Keyword parameters (:data:`PARAMETERS`): ``pipe_radius`` and ``L1`` .. ``L7`` [m],
+    ``rail_limit``, ``arm_limit``, ``cell_limit`` [rad] (symmetric position limits),
+    ``rail_velocity``, ``arm_velocity``, ``cell_velocity`` [rad/s], ``cells`` (number of
+    2-DoF snake cells, default 3) and ``base`` (``pin.SE3``, alternative only). The
+    defaults are in :func:`default_parameters`. ``robot.q0`` is the SRDF ``home`` posture
+    (also ``model.referenceConfigurations["home"]``). Repeated loads with the same
+    parameters reuse one expansion and return independent copies.
+    """
+    model, collision, visual = _build(_mappings(variant, params))
+    robot = pin.RobotWrapper(model.copy(), collision.copy(), visual.copy())
+    robot.q0 = robot.model.referenceConfigurations["home"].copy()
+    return robot

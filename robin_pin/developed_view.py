@@ -1,0 +1,154 @@
+"""The developed view: the pipe surface unrolled (report eq. 18-21).
+
+For a frame with origin O = (O_x, O_y, O_z) and z axis z = (z_x, z_y, z_z), both in frame 0
+whose z axis is the pipe axis, and rho = sqrt(O_x^2 + O_y^2):
+
+- ``l = R atan2(O_y, O_x)``  arc length round the pipe [m], in (-pi R, pi R] unless unwrapped;
+- ``z = O_z``                position along the pipe [m];
+- ``h = rho - R``            height above the pipe surface [m];
+- ``alpha = atan2(z_z, c)``, ``c = (-O_y z_x + O_x z_y) / rho``  heading [rad] of z projected
+  on the surface, from the circumferential direction e_phi = (-O_y, O_x, 0) / rho towards
+  the pipe axis direction.
+
+The functions take stacks of points so that one call serves every frame of a step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from robin_pin.exceptions import ParameterError, SingularityError
+
+#: Index of each developed-view coordinate in F = [l, z, h, alpha].
+COORDINATES: tuple[str, ...] = ("l", "z", "h", "alpha")
+#: Below this distance from the pipe axis [m] (or this heading denominator) F is undefined.
+SINGULAR_TOLERANCE = 1e-9
+
+
+def check_radius(radius: object) -> float:
+    """The pipe radius R [m] as a positive finite float, or a ParameterError."""
+    if isinstance(radius, bool) or not isinstance(radius, int | float | np.floating | np.integer):
+        raise ParameterError(f"pipe radius must be a real number, got {radius!r}")
+    radius = float(radius)
+    if not math.isfinite(radius) or radius <= 0.0:
+        raise ParameterError(f"pipe radius must be finite and > 0, got {radius!r}")
+    return radius
+
+
+def _rho(origins: np.ndarray) -> np.ndarray:
+    rho = np.hypot(origins[..., 0], origins[..., 1])
+    if np.any(rho < SINGULAR_TOLERANCE):
+        index = int(np.argmin(rho))
+        raise SingularityError(
+            f"point {index} at {origins.reshape(-1, 3)[index].tolist()} lies on the pipe axis "
+            f"(rho = {rho.reshape(-1)[index]:.3g} m): its developed view is undefined"
+        )
+    return rho
+
+
+def unwrap_l(l: np.ndarray | float, previous: np.ndarray | float, radius: float) -> np.ndarray:
+    """``l`` shifted by whole turns 2 pi R to lie within pi R of ``previous`` [m]."""
+    period = 2.0 * math.pi * radius
+    return l + period * np.round((np.asarray(previous) - l) / period)
+
+
+def wrap_l(dl: np.ndarray | float, radius: float) -> np.ndarray:
+    """An arc-length difference [m] wrapped to [-pi R, pi R): the short way round the pipe."""
+    period = 2.0 * math.pi * radius
+    return (np.asarray(dl) + 0.5 * period) % period - 0.5 * period
+
+
+def point_coordinates(origins: np.ndarray, radius: float) -> np.ndarray:
+    """(l, z, h) of points, shape ``(..., 3)`` from origins ``(..., 3)`` in frame 0 [m]."""
+    rho = _rho(origins)
+    return np.stack(
+        [radius * np.arctan2(origins[..., 1], origins[..., 0]), origins[..., 2], rho - radius],
+        axis=-1,
+    )
+
+
+def point_gradient(origins: np.ndarray, radius: float) -> np.ndarray:
+    """d(l, z, h)/dO, shape ``(..., 3, 3)``: the first three rows of eq. (20)."""
+    x, y = origins[..., 0], origins[..., 1]
+    rho = _rho(origins)
+    out = np.zeros((*origins.shape[:-1], 3, 3))
+    out[..., 0, 0] = -radius * y / rho**2
+    out[..., 0, 1] = radius * x / rho**2
+    out[..., 1, 2] = 1.0
+    out[..., 2, 0] = x / rho
+    out[..., 2, 1] = y / rho
+    return out
+
+
+def _heading_terms(origins: np.ndarray, axes: np.ndarray):
+    x, y = origins[..., 0], origins[..., 1]
+    rho = _rho(origins)
+    c = (-y * axes[..., 0] + x * axes[..., 1]) / rho
+    s = axes[..., 2]
+    norm2 = s**2 + c**2
+    if np.any(norm2 < SINGULAR_TOLERANCE**2):
+        index = int(np.argmin(norm2))
+        raise SingularityError(
+            f"axis {axes.reshape(-1, 3)[index].tolist()} of frame {index} is radial: its "
+            "heading alpha on the pipe surface is undefined"
+        )
+    return x, y, rho, c, s, norm2
+
+
+def coordinates(origins: np.ndarray, axes: np.ndarray, radius: float) -> np.ndarray:
+    """F = (l, z, h, alpha), shape ``(..., 4)``, of frames with origins and z axes ``(..., 3)``
+    in frame 0 (eq. 19). l in (-pi R, pi R]; unwrap it with :func:`unwrap_l`."""
+    _, _, _, c, s, _ = _heading_terms(origins, axes)
+    return np.concatenate(
+        [point_coordinates(origins, radius), np.arctan2(s, c)[..., None]], axis=-1
+    )
+
+
+def gradient(origins: np.ndarray, axes: np.ndarray, radius: float) -> np.ndarray:
+    """dF/dX with X = [O; z] (eq. 20, derived), shape ``(..., 4, 6)``."""
+    x, y, rho, c, s, norm2 = _heading_terms(origins, axes)
+    zx, zy = axes[..., 0], axes[..., 1]
+    out = np.zeros((*origins.shape[:-1], 4, 6))
+    out[..., :3, :3] = point_gradient(origins, radius)
+    # alpha = atan2(s, c): d alpha = (c ds - s dc) / (s^2 + c^2)
+    along = x * zx + y * zy
+    dc = np.stack(
+        [y * along / rho**3, -x * along / rho**3, np.zeros_like(x), -y / rho, x / rho],
+        axis=-1,
+    )
+    out[..., 3, :5] = -s[..., None] * dc / norm2[..., None]
+    out[..., 3, 5] = c / norm2
+    return out
+
+
+def jacobian(
+    frame_jacobians: np.ndarray, origins: np.ndarray, axes: np.ndarray, radius: float
+) -> np.ndarray:
+    """The developed-view Jacobian J_bar = dF/dX diag(I, -S(z)) J (eq. 21), shape ``(..., 4, n)``.
+
+    ``frame_jacobians``: ``(..., 6, n)`` in frame 0 (LOCAL_WORLD_ALIGNED); dz/dt = omega x z.
+    """
+    dfdx = gradient(origins, axes, radius)
+    linear = frame_jacobians[..., :3, :]
+    angular = frame_jacobians[..., 3:, :]
+    # d z / dt = omega x z = -z x omega, written as a cross product of each column
+    axis_rate = -np.cross(axes[..., None, :], np.swapaxes(angular, -1, -2), axis=-1)
+    return dfdx[..., :3] @ linear + dfdx[..., 3:] @ np.swapaxes(axis_rate, -1, -2)
+
+
+def developed_view(
+    placement: pin.SE3, radius: float, previous_l: float | None = None
+) -> np.ndarray:
+    """F = [l, z, h, alpha] of a frame placement in frame 0, shape ``(4,)`` ([m, m, m, rad]).
+
+    With ``previous_l`` [m], l is unwrapped to stay continuous across the seam at +-pi R.
+    Raises SingularityError on the pipe axis or for a radial z axis.
+    """
+    radius = check_radius(radius)
+    f = coordinates(placement.translation, placement.rotation[:, 2], radius)
+    if previous_l is not None:
+        f[0] = unwrap_l(f[0], previous_l, radius)
+    return f
