@@ -1,6 +1,7 @@
 """robin_pin: the ROBIN pipe-inspection robot on Pinocchio, with its developed-view JOG."""
 
 from robin_pin.description import PARAMETERS, VARIANTS, default_parameters, load, urdf_string
+from robin_pin.developed_view import developed_view
 from robin_pin.exceptions import (
     ConfigurationError,
     FrameError,
@@ -9,17 +10,29 @@ from robin_pin.exceptions import (
     ScenarioError,
     SingularityError,
 )
+from robin_pin.jog import JogController, JogStep, alternative_controller, conventional_controller
+from robin_pin.objective import CircularObstacle, Objective
+from robin_pin.scenario import Scenario, load_scenario
 
 __all__ = [
     "PARAMETERS",
     "VARIANTS",
+    "CircularObstacle",
     "ConfigurationError",
     "FrameError",
+    "JogController",
+    "JogStep",
+    "Objective",
     "ParameterError",
     "RobinError",
+    "Scenario",
     "ScenarioError",
     "SingularityError",
+    "alternative_controller",
+    "conventional_controller",
     "default_parameters",
+    "developed_view",
     "load",
+    "load_scenario",
     "urdf_string",
 ]

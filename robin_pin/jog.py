@@ -1,0 +1,411 @@
+"""The JOG controller: developed-view task, null-space objective, damping and limits.
+
+One step (report eq. 11, footnote 2)::
+
+    qdot = J^+ (xdot + K e) + (I - J^+ J) k0 dw/dq,      q_next = q + qdot dt
+
+with J the stacked task Jacobian, J^+ = J^T (J J^T + lambda^2 I)^-1 its damped
+pseudo-inverse (lambda = 0 away from singularities, so J^+ is the report's Penrose inverse),
+e the error of the coordinates that are not being jogged (they are held where they were),
+joints that would cross a position limit stopped at it and the rest re-solved, and the whole
+qdot scaled down (direction kept) to respect the joint velocity limits.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from robin_pin.developed_view import COORDINATES, check_radius
+from robin_pin.exceptions import ConfigurationError, ParameterError
+from robin_pin.kinematics import LWA, check_vector, frame_id
+from robin_pin.objective import CircularObstacle, Objective, ObjectiveTerms
+from robin_pin.tasks import DevelopedViewTask, MovingFrameTask, Task
+
+#: Extremal points of the 13-DoF robot (eq. 22): origins of these D-H frames.
+EXTREMAL_FRAMES: tuple[str, ...] = ("dh_4", "dh_6", "dh_8", "dh_10", "dh_13")
+#: Tolerance [rad] on a configuration given slightly outside its joint limits.
+LIMIT_TOLERANCE = 1e-9
+
+
+def extremal_frames(nq: int) -> tuple[str, ...]:
+    """Extremal points of a full ROBIN with ``nq = 7 + 2 cells`` joints: the ends of L2, L3,
+    L4 and of every snake cell but the last, and dh_n (eq. 22 for ``nq = 13``)."""
+    cells = (nq - 7) // 2
+    if nq < 9 or nq != 7 + 2 * cells:
+        raise ParameterError(f"no ROBIN extremal points for nq = {nq}; pass points=(...)")
+    return ("dh_4", "dh_6", *(f"dh_{8 + 2 * k}" for k in range(cells - 1)), f"dh_{nq}")
+
+
+@dataclass(frozen=True)
+class JogStep:
+    """Result of :meth:`JogController.step`.
+
+    ``q`` (n,) next configuration [rad]; ``qdot`` (n,) applied joint velocities [rad/s];
+    ``x`` (m,) task coordinates at the input configuration; ``error`` (m,) reference minus
+    ``x`` of the held coordinates; ``sigma_min`` smallest singular value of the task
+    Jacobian; ``damping`` lambda used (0 = plain pseudo-inverse); ``velocity_scale`` <= 1,
+    the factor applied to the task motion to respect the velocity limits (1 = as commanded);
+    ``null_space_scale`` in [0, 1], the share of the null-space motion kept within the
+    velocity limits (the task has priority); ``limited_joints`` joints stopped at
+    a position limit; ``frame_degenerate`` a moving frame F_f was undefined (eq. 9).
+    """
+
+    q: np.ndarray
+    qdot: np.ndarray
+    x: np.ndarray
+    error: np.ndarray
+    sigma_min: float
+    damping: float
+    velocity_scale: float
+    null_space_scale: float
+    limited_joints: tuple[str, ...]
+    frame_degenerate: bool = False
+
+    @property
+    def damped(self) -> bool:
+        return self.damping > 0.0
+
+    @property
+    def velocity_limited(self) -> bool:
+        return self.velocity_scale < 1.0
+
+    @property
+    def position_limited(self) -> bool:
+        return bool(self.limited_joints)
+
+
+def _positive(name: str, value: object, *, zero: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise ParameterError(f"{name} must be a real number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value) or value < 0.0 or (value == 0.0 and not zero):
+        raise ParameterError(f"{name} must be finite and {'>=' if zero else '>'} 0, got {value!r}")
+    return value
+
+
+class JogController:
+    """Developed-view JOG of ``frame`` with null-space optimisation of w(q) (eq. 11, 30).
+
+    ``robot``: a ``pin.RobotWrapper`` or ``pin.Model`` (any robot; the pipe axis is z_0).
+    ``pipe_radius`` R [m]; ``obstacles``: :class:`CircularObstacle`; ``h_star`` h* [m];
+    ``tasks``: stacked tasks (default: l, z, h, alpha of ``frame``); ``points``: frames of
+    the extremal points (default :data:`EXTREMAL_FRAMES` for ROBIN); ``height_weights`` k2_i,
+    ``obstacle_weights`` k1_i, ``margin`` [m] (see :class:`Objective`); ``null_space_gain``
+    k0; ``feedback_gain`` K [1/s] on held coordinates; ``damping_threshold`` [-] below which
+    the smallest singular value triggers damping up to ``max_damping``; ``locked_joints``
+    never move; ``optimize`` switches the null-space term.
+    """
+
+    def __init__(
+        self,
+        robot: pin.RobotWrapper | pin.Model,
+        pipe_radius: float,
+        obstacles: Sequence[CircularObstacle] = (),
+        h_star: float = 0.08,
+        *,
+        frame: str = "ee",
+        tasks: Sequence[Task] | None = None,
+        points: Sequence[str] | None = None,
+        height_weights: float | Sequence[float] = 1.0,
+        obstacle_weights: float | Sequence[float] = 1.0,
+        margin: float = 0.02,
+        null_space_gain: float = 1.0,
+        feedback_gain: float = 10.0,
+        damping_threshold: float = 0.01,
+        max_damping: float = 0.05,
+        locked_joints: Sequence[str] = (),
+        optimize: bool = True,
+    ) -> None:
+        model = robot.model if isinstance(robot, pin.RobotWrapper) else robot
+        if not isinstance(model, pin.Model):
+            raise ParameterError(f"robot must be a pin.RobotWrapper or pin.Model, got {robot!r}")
+        if model.nq != model.nv:
+            raise ParameterError(
+                f"the JOG integrates q + qdot dt and needs nq == nv; model {model.name!r} has "
+                f"nq = {model.nq}, nv = {model.nv} (continuous joints: use revolute)"
+            )
+        self.model = model
+        self.data = model.createData()
+        self.radius = check_radius(pipe_radius)
+        self.tasks: tuple[Task, ...] = tuple(
+            tasks if tasks is not None else [DevelopedViewTask(frame, self.radius)]
+        )
+        if not self.tasks:
+            raise ParameterError("tasks must not be empty")
+        if points is None:
+            points = extremal_frames(model.nq) if model.existFrame("dh_4") else ()
+        self.points = tuple(points)
+        self._point_ids = [frame_id(model, name) for name in self.points]
+        self.objective_function = Objective(
+            self.radius,
+            obstacles,
+            h_star,
+            n_points=max(len(self.points), 1),
+            height_weights=height_weights,
+            obstacle_weights=obstacle_weights,
+            margin=margin,
+        )
+        self.null_space_gain = _positive("null_space_gain", null_space_gain, zero=True)
+        self.feedback_gain = _positive("feedback_gain", feedback_gain, zero=True)
+        self.damping_threshold = _positive("damping_threshold", damping_threshold)
+        self.max_damping = _positive("max_damping", max_damping, zero=True)
+        self.optimize = bool(optimize)
+        joint_names = list(model.names)[1:]
+        self.joint_names = tuple(joint_names)
+        self._locked = np.zeros(model.nv, dtype=bool)
+        for name in locked_joints:
+            if name not in joint_names:
+                raise ParameterError(f"unknown joint {name!r}; joints: {', '.join(joint_names)}")
+            self._locked[model.joints[model.getJointId(name)].idx_v] = True
+        self._frames = tuple(dict.fromkeys(f for task in self.tasks for f in task.frames))
+        self._frame_ids = [frame_id(model, name) for name in self._frames]
+        self.labels = tuple(label for task in self.tasks for label in task.labels)
+        self.dim = len(self.labels)
+        self.lower = model.lowerPositionLimit.copy()
+        self.upper = model.upperPositionLimit.copy()
+        self.velocity_limit = model.velocityLimit.copy()
+        if not (np.all(np.isfinite(self.lower)) and np.all(np.isfinite(self.upper))):
+            raise ParameterError(f"model {model.name!r} has non-finite joint position limits")
+        if not np.all(self.velocity_limit > 0) or not np.all(np.isfinite(self.velocity_limit)):
+            raise ParameterError(f"model {model.name!r} needs finite, positive velocity limits")
+        self.reset()
+
+    # -- state ---------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the held references: the next step holds the coordinates where they are."""
+        self._reference: list[np.ndarray] | None = None
+        self._previous: list[np.ndarray | None] = [None] * len(self.tasks)
+        self._last_q: np.ndarray | None = None
+
+    # -- kinematics ----------------------------------------------------------------------
+    def _check_q(self, q: object) -> np.ndarray:
+        q = check_vector(q, self.model.nq, "q")
+        outside = np.flatnonzero(
+            (q < self.lower - LIMIT_TOLERANCE) | (q > self.upper + LIMIT_TOLERANCE)
+        )
+        if outside.size:
+            i = outside[0]
+            raise ConfigurationError(
+                f"q[{i}] = {q[i]!r} ({self.joint_names[i]}) is outside its limits "
+                f"[{self.lower[i]!r}, {self.upper[i]!r}]"
+            )
+        return np.clip(q, self.lower, self.upper)
+
+    def _kinematics(self, q: np.ndarray) -> None:
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+
+    def _task_frames(self) -> dict[str, tuple[pin.SE3, np.ndarray]]:
+        return {
+            name: (
+                self.data.oMf[i],
+                pin.getFrameJacobian(self.model, self.data, i, LWA),
+            )
+            for name, i in zip(self._frames, self._frame_ids, strict=True)
+        }
+
+    def _point_data(self) -> tuple[np.ndarray, np.ndarray]:
+        origins = np.array([self.data.oMf[i].translation for i in self._point_ids])
+        jacobians = np.array(
+            [pin.getFrameJacobian(self.model, self.data, i, LWA)[:3] for i in self._point_ids]
+        )
+        return origins.reshape(-1, 3), jacobians.reshape(-1, 3, self.model.nv)
+
+    def _measure(self, frames, previous) -> list[np.ndarray]:
+        return [
+            task.measure([frames[f][0] for f in task.frames], prev)
+            for task, prev in zip(self.tasks, previous, strict=True)
+        ]
+
+    def task_coordinates(self, q: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:
+        """The stacked task coordinates at ``q``, shape ``(dim,)``; l in (-pi R, pi R], or
+        unwrapped to within pi R of ``previous`` (dim,) when given."""
+        self._kinematics(self._check_q(q))
+        if previous is None:
+            split = [None] * len(self.tasks)
+        else:
+            bounds = np.cumsum([len(task.labels) for task in self.tasks])[:-1]
+            split = np.split(check_vector(previous, self.dim, "previous"), bounds)
+        return np.concatenate(self._measure(self._task_frames(), split))
+
+    def task_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """The stacked task Jacobian at ``q``, shape ``(dim, n)`` (eq. 21 for l, z, h, alpha)."""
+        self._kinematics(self._check_q(q))
+        return self._jacobian(self._task_frames())
+
+    def _jacobian(self, frames) -> np.ndarray:
+        return np.vstack(
+            [
+                task.jacobian(
+                    [frames[f][0] for f in task.frames], [frames[f][1] for f in task.frames]
+                )
+                for task in self.tasks
+            ]
+        )
+
+    # -- objective -----------------------------------------------------------------------
+    def objective_terms(self, q: np.ndarray) -> ObjectiveTerms:
+        """w(q) and its parts (eq. 23-30) at ``q``."""
+        if not self.points:
+            raise ParameterError("this controller has no extremal points (points=())")
+        pin.framesForwardKinematics(self.model, self.data, self._check_q(q))
+        return self.objective_function.terms(self._point_data()[0])
+
+    def objective(self, q: np.ndarray) -> float:
+        """w(q) (eq. 30)."""
+        return self.objective_terms(q).value
+
+    def objective_gradient(self, q: np.ndarray) -> np.ndarray:
+        """dw/dq, shape ``(n,)`` (eq. 24, 26, 28-30)."""
+        if not self.points:
+            return np.zeros(self.model.nv)
+        self._kinematics(self._check_q(q))
+        return self.objective_function.gradient(*self._point_data())
+
+    # -- the step ------------------------------------------------------------------------
+    def _damping(self, gram: np.ndarray) -> tuple[float, float]:
+        sigma_min = math.sqrt(max(float(np.linalg.eigvalsh(gram)[0]), 0.0))
+        if sigma_min >= self.damping_threshold:
+            return sigma_min, 0.0
+        ratio = sigma_min / self.damping_threshold
+        return sigma_min, self.max_damping * math.sqrt(1.0 - ratio**2)
+
+    def step(self, q: np.ndarray, xdot: np.ndarray, dt: float) -> JogStep:
+        """One JOG step from ``q`` with task velocity ``xdot`` (dim,) for ``dt`` [s].
+
+        For the default task ``xdot = [dl, dz, dh, dalpha]/dt`` in [m/s, m/s, m/s, rad/s].
+        Coordinates with a zero command are held where they are (error feedback, footnote 2).
+        """
+        q = self._check_q(q)
+        xdot = check_vector(xdot, self.dim, "xdot")
+        dt = _positive("dt", dt)
+        if self._last_q is None or not np.array_equal(q, self._last_q):
+            self.reset()
+        self._kinematics(q)
+        frames = self._task_frames()
+        states = self._measure(frames, self._previous)
+        if self._reference is None:
+            self._reference = [s.copy() for s in states]
+        jac = self._jacobian(frames)
+        jogged = xdot != 0.0
+        errors, offset = [], 0
+        for i, task in enumerate(self.tasks):
+            size = len(task.labels)
+            self._reference[i] = task.slide(
+                self._reference[i], states[i], jogged[offset : offset + size]
+            )
+            errors.append(task.error(self._reference[i], states[i]))
+            offset += size
+        error = np.concatenate(errors)
+        degenerate = any(getattr(task, "degenerate", False) for task in self.tasks)
+        command = xdot + self.feedback_gain * error
+        gradient = np.zeros(self.model.nv)
+        if self.optimize and self.points and self.null_space_gain > 0.0:
+            gradient = self.null_space_gain * self.objective_function.gradient(*self._point_data())
+        qdot, sigma_min, damping, limited, scale, null_scale = self._solve(
+            q, jac, command, gradient, dt
+        )
+        q_next = np.clip(q + qdot * dt, self.lower, self.upper)  # rounding guard only
+        self._previous = states
+        self._last_q = q_next.copy()
+        return JogStep(
+            q=q_next,
+            qdot=qdot,
+            x=np.concatenate(states),
+            error=error,
+            sigma_min=sigma_min,
+            damping=damping,
+            velocity_scale=scale,
+            null_space_scale=null_scale,
+            limited_joints=tuple(self.joint_names[i] for i in np.flatnonzero(limited)),
+            frame_degenerate=degenerate,
+        )
+
+    def _solve(self, q, jac, command, gradient, dt):
+        """Damped pseudo-inverse and null-space term, within the limits.
+
+        The null-space motion is scaled first (beta), the task motion only when it alone
+        exceeds a velocity limit (s, direction kept); joints that would cross a position
+        limit are stopped at it and the remaining joints re-solved.
+        """
+        n = self.model.nv
+        fixed = self._locked.copy()
+        limited = np.zeros(n, dtype=bool)
+        qdot = np.zeros(n)
+        vmax = self.velocity_limit
+        for _ in range(n + 1):
+            free = ~fixed
+            jf = jac[:, free]
+            gram = jf @ jf.T
+            sigma_min, damping = self._damping(gram)
+            gram[np.diag_indices_from(gram)] += damping**2
+            g = gradient[free]
+            task = np.zeros(n)
+            null = np.zeros(n)
+            task[free] = jf.T @ np.linalg.solve(gram, command - jac[:, fixed] @ qdot[fixed])
+            null[free] = g - jf.T @ np.linalg.solve(gram, jf @ g)
+            task[fixed] = qdot[fixed]
+            scale = min(1.0, float(np.min(vmax / np.maximum(np.abs(task), 1e-300))))
+            task *= scale
+            beta = _largest_share(task, null, vmax)
+            qdot = task + beta * null
+            q_next = q + qdot * dt
+            over = free & ((q_next > self.upper) | (q_next < self.lower))
+            if not over.any():
+                return qdot, sigma_min, damping, limited, scale, beta
+            qdot[over] = (np.clip(q_next[over], self.lower[over], self.upper[over]) - q[over]) / dt
+            fixed |= over
+            limited |= over
+        return qdot, sigma_min, damping, limited, scale, beta
+
+
+def _largest_share(task: np.ndarray, null: np.ndarray, vmax: np.ndarray) -> float:
+    """The largest beta in [0, 1] with |task + beta null| <= vmax (task within vmax)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = np.where(
+            null > 0, (vmax - task) / null, np.where(null < 0, (-vmax - task) / null, np.inf)
+        )
+    return float(np.clip(np.min(bound), 0.0, 1.0))
+
+
+def conventional_controller(
+    robot: pin.RobotWrapper | pin.Model, pipe_radius: float, **options: object
+) -> JogController:
+    """The 7-DoF conventional part (report section 1): l, z, h of O7 and the heading alpha of
+    its last link (z_6), plus the heights h of O3 and O5; q7 is left out (locked).
+    Command ``xdot = [dl, dz, dh of O7, dalpha, dh3, dh5]``."""
+    radius = check_radius(pipe_radius)
+    tasks = [
+        DevelopedViewTask("dh_7", radius, ("l", "z", "h")),
+        DevelopedViewTask("dh_6", radius, ("alpha",)),
+        DevelopedViewTask("dh_3", radius, ("h",)),
+        DevelopedViewTask("dh_5", radius, ("h",)),
+    ]
+    options.setdefault("locked_joints", ("joint_7",))
+    return JogController(robot, radius, tasks=tasks, points=(), **options)
+
+
+def alternative_controller(
+    robot: pin.RobotWrapper | pin.Model, frame: str = "ee", **options: object
+) -> JogController:
+    """The 6-DoF alternative part alone (report section 2): 5-DoF JOG of the tool position
+    and its x_6 direction in the moving frame F_f (eq. 7-10), minimal-norm joint velocities
+    (eq. 12). Command ``xdot = [x, y, z, rot_x, rot_y]`` in [m/s] and [rad/s], in F_f."""
+    options.setdefault("pipe_radius", 1.0)  # unused: no developed-view task, no points
+    return JogController(robot, tasks=[MovingFrameTask(frame)], points=(), **options)
+
+
+__all__ = [
+    "COORDINATES",
+    "EXTREMAL_FRAMES",
+    "JogController",
+    "JogStep",
+    "alternative_controller",
+    "conventional_controller",
+    "extremal_frames",
+]

@@ -1,0 +1,275 @@
+"""Scenarios as data: a TOML file with the pipe, the robot, the controller, obstacles, the
+start pose and a JOG script. The format is documented in ``docs/scenario-format.md``.
+
+``load_scenario("seed")`` loads a shipped scenario by name; any other string or path is a
+file. Every key is checked: a missing or unknown key, a wrong type or a non-finite value
+raises :class:`ScenarioError` naming the key and the file.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import tomllib
+
+from robin_pin.description import PARAMETERS, VARIANTS, load
+from robin_pin.exceptions import RobinError, ScenarioError
+from robin_pin.jog import JogController, alternative_controller, conventional_controller
+from robin_pin.objective import CircularObstacle
+
+MODES: tuple[str, ...] = ("developed_view", "conventional", "alternative")
+#: Task dimension of each controller mode.
+MODE_DIMENSIONS = {"developed_view": 4, "conventional": 6, "alternative": 5}
+CONTROLLER_KEYS: dict[str, type | tuple[type, ...]] = {
+    "mode": str,
+    "frame": str,
+    "h_star": float,
+    "height_weights": (float, list),
+    "obstacle_weights": (float, list),
+    "margin": float,
+    "null_space_gain": float,
+    "feedback_gain": float,
+    "damping_threshold": float,
+    "max_damping": float,
+    "dt": float,
+}
+OBSTACLE_KEYS = {"l": float, "z": float, "radius": float, "weight": float}
+SECTIONS = ("name", "description", "robot", "controller", "obstacles", "start", "script")
+
+
+def shipped_scenarios() -> tuple[str, ...]:
+    """Names of the scenarios that ship with robin_pin."""
+    folder = resources.files("robin_pin.scenarios")
+    return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One part of a JOG script: the command ``xdot`` (dim,) held for ``duration`` [s]."""
+
+    duration: float
+    xdot: np.ndarray
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A checked scenario. ``robot_parameters`` go to :func:`robin_pin.load`,
+    ``controller_options`` to the controller of ``mode``; ``start`` is ``"home"`` or a
+    configuration (n,) [rad]; ``dt`` the control period [s]."""
+
+    name: str
+    description: str
+    variant: str
+    robot_parameters: dict[str, Any]
+    mode: str
+    controller_options: dict[str, Any]
+    obstacles: tuple[CircularObstacle, ...]
+    start: str | np.ndarray
+    dt: float
+    script: tuple[Segment, ...]
+    source: str = field(default="")
+
+    @property
+    def pipe_radius(self) -> float:
+        return float(self.robot_parameters["pipe_radius"])
+
+    @property
+    def duration(self) -> float:
+        return float(sum(segment.duration for segment in self.script))
+
+    def load_robot(self) -> pin.RobotWrapper:
+        """The robot of this scenario."""
+        return load(self.variant, **self.robot_parameters)
+
+    def controller(self, robot: pin.RobotWrapper, **overrides: Any) -> JogController:
+        """The controller of this scenario for ``robot`` (options may be overridden)."""
+        options = {**self.controller_options, **overrides}
+        if self.mode == "developed_view":
+            return JogController(robot, self.pipe_radius, self.obstacles, **options)
+        if self.mode == "conventional":
+            return conventional_controller(robot, self.pipe_radius, **options)
+        return alternative_controller(robot, **options)
+
+    def start_configuration(self, robot: pin.RobotWrapper) -> np.ndarray:
+        """The start configuration (n,) [rad], checked against the joint limits."""
+        q = robot.q0.copy() if isinstance(self.start, str) else np.array(self.start)
+        model = robot.model
+        if q.shape != (model.nq,):
+            raise ScenarioError(f"{self.source}: start.q has {q.size} values, the robot {model.nq}")
+        bad = np.flatnonzero((q < model.lowerPositionLimit) | (q > model.upperPositionLimit))
+        if bad.size:
+            i = bad[0]
+            raise ScenarioError(
+                f"{self.source}: start.q[{i}] = {q[i]!r} is outside the limits of joint_{i + 1} "
+                f"[{model.lowerPositionLimit[i]!r}, {model.upperPositionLimit[i]!r}]"
+            )
+        return q
+
+
+def _where(source: str, key: str) -> str:
+    return f"{source}: {key}"
+
+
+def _typed(source: str, key: str, value: Any, kind: type | tuple[type, ...]) -> Any:
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    if float in kinds and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if (isinstance(value, bool) and bool not in kinds) or not isinstance(value, kinds):
+        names = " or ".join(k.__name__ for k in kinds)
+        raise ScenarioError(f"{_where(source, key)} must be {names}, got {value!r}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ScenarioError(f"{_where(source, key)} must be finite, got {value!r}")
+    if isinstance(value, list):
+        return [_typed(source, f"{key}[{i}]", v, float) for i, v in enumerate(value)]
+    return value
+
+
+def _table(source: str, key: str, value: Any) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{_where(source, key)} must be a table, got {value!r}")
+    return value
+
+
+def _no_unknown(source: str, key: str, table: dict, allowed) -> None:
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise ScenarioError(
+            f"{_where(source, key)}: unknown key {unknown[0]!r}; valid: {', '.join(allowed)}"
+        )
+
+
+def _required(source: str, key: str, table: dict, name: str) -> Any:
+    if name not in table:
+        raise ScenarioError(f"{_where(source, key)}: missing key {name!r}")
+    return table[name]
+
+
+def _robot(source: str, raw: dict) -> tuple[str, dict[str, Any]]:
+    table = dict(_table(source, "robot", raw))
+    allowed = ("variant", *(p for p in PARAMETERS if p != "base"))
+    _no_unknown(source, "robot", table, allowed)
+    variant = _typed(source, "robot.variant", table.pop("variant", "full"), str)
+    if variant not in VARIANTS:
+        raise ScenarioError(f"{source}: robot.variant {variant!r} is not one of {VARIANTS}")
+    _required(source, "robot", table, "pipe_radius")
+    params = {
+        k: _typed(source, f"robot.{k}", v, int if k == "cells" else float) for k, v in table.items()
+    }
+    return variant, params
+
+
+def _controller(source: str, raw: dict) -> tuple[str, dict[str, Any], float]:
+    table = dict(_table(source, "controller", raw))
+    _no_unknown(source, "controller", table, CONTROLLER_KEYS)
+    options = {
+        k: _typed(source, f"controller.{k}", v, CONTROLLER_KEYS[k]) for k, v in table.items()
+    }
+    mode = options.pop("mode", "developed_view")
+    if mode not in MODES:
+        raise ScenarioError(f"{source}: controller.mode {mode!r} is not one of {', '.join(MODES)}")
+    dt = options.pop("dt", 0.004)
+    if dt <= 0:
+        raise ScenarioError(f"{source}: controller.dt must be > 0, got {dt!r}")
+    return mode, options, dt
+
+
+def _obstacles(source: str, raw: Any) -> tuple[CircularObstacle, ...]:
+    if not isinstance(raw, list):
+        raise ScenarioError(f"{source}: obstacles must be an array of tables ([[obstacles]])")
+    out = []
+    for i, item in enumerate(raw):
+        key = f"obstacles[{i}]"
+        table = _table(source, key, item)
+        _no_unknown(source, key, table, OBSTACLE_KEYS)
+        values = {
+            k: _typed(source, f"{key}.{k}", _required(source, key, table, k), float)
+            for k in ("l", "z", "radius")
+        }
+        values["weight"] = _typed(source, f"{key}.weight", table.get("weight", 1.0), float)
+        try:
+            out.append(CircularObstacle(**values))
+        except RobinError as error:
+            raise ScenarioError(f"{_where(source, key)}: {error}") from error
+    return tuple(out)
+
+
+def _script(source: str, raw: Any, dim: int) -> tuple[Segment, ...]:
+    if not isinstance(raw, list) or not raw:
+        raise ScenarioError(f"{source}: script must be a non-empty array of tables ([[script]])")
+    out = []
+    for i, item in enumerate(raw):
+        key = f"script[{i}]"
+        table = _table(source, key, item)
+        _no_unknown(source, key, table, ("duration", "xdot"))
+        duration = _typed(
+            source, f"{key}.duration", _required(source, key, table, "duration"), float
+        )
+        if duration <= 0:
+            raise ScenarioError(f"{_where(source, key)}.duration must be > 0, got {duration!r}")
+        xdot = _typed(source, f"{key}.xdot", _required(source, key, table, "xdot"), list)
+        if len(xdot) != dim:
+            raise ScenarioError(
+                f"{_where(source, key)}.xdot has {len(xdot)} values; this mode takes {dim}"
+            )
+        out.append(Segment(duration, np.array(xdot)))
+    return tuple(out)
+
+
+def _start(source: str, raw: Any) -> str | np.ndarray:
+    table = _table(source, "start", raw)
+    _no_unknown(source, "start", table, ("q",))
+    q = _required(source, "start", table, "q")
+    if q == "home":
+        return "home"
+    return np.array(_typed(source, "start.q", q, list))
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and check a scenario: a shipped name (:func:`shipped_scenarios`) or a TOML file."""
+    if isinstance(path, str) and path in shipped_scenarios():
+        source = f"{path}.toml"
+        text = resources.files("robin_pin.scenarios").joinpath(source).read_text()
+    else:
+        file = Path(path)
+        source = str(file)
+        if not file.is_file():
+            raise ScenarioError(
+                f"scenario {source!r} is not a file nor a shipped scenario "
+                f"({', '.join(shipped_scenarios())})"
+            )
+        text = file.read_text()
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioError(f"{source}: not valid TOML: {error}") from error
+    _no_unknown(source, "top level", raw, SECTIONS)
+    variant, robot = _robot(source, _required(source, "top level", raw, "robot"))
+    mode, options, dt = _controller(source, raw.get("controller", {}))
+    if mode == "developed_view" and variant != "full":
+        raise ScenarioError(f"{source}: mode 'developed_view' needs robot.variant 'full'")
+    if mode != "developed_view" and mode != variant:
+        raise ScenarioError(f"{source}: mode {mode!r} needs robot.variant {mode!r}")
+    obstacles = _obstacles(source, raw.get("obstacles", []))
+    if obstacles and mode != "developed_view":
+        raise ScenarioError(f"{source}: obstacles apply to mode 'developed_view' only")
+    return Scenario(
+        name=_typed(source, "name", raw.get("name", Path(source).stem), str),
+        description=_typed(source, "description", raw.get("description", ""), str),
+        variant=variant,
+        robot_parameters={"pipe_radius": robot.pop("pipe_radius"), **robot},
+        mode=mode,
+        controller_options=options,
+        obstacles=obstacles,
+        start=_start(source, raw.get("start", {"q": "home"})),
+        dt=dt,
+        script=_script(
+            source, _required(source, "top level", raw, "script"), MODE_DIMENSIONS[mode]
+        ),
+        source=source,
+    )

@@ -1,0 +1,163 @@
+"""Tasks of the JOG: chosen coordinates of chosen frames, stacked by the controller.
+
+A task reads the placements and frame Jacobians (6 x n, frame 0, LOCAL_WORLD_ALIGNED) of its
+``frames`` and gives its state, its Jacobian (``dim`` x n), the error of a held reference and
+how the reference follows the jogged coordinates.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+import pinocchio as pin
+
+from robin_pin.developed_view import (
+    COORDINATES,
+    check_radius,
+    coordinates,
+    jacobian,
+    point_coordinates,
+    point_gradient,
+    unwrap_l,
+)
+from robin_pin.exceptions import ParameterError
+
+
+class Task(Protocol):
+    """What the controller needs of a task."""
+
+    frames: tuple[str, ...]
+    labels: tuple[str, ...]
+
+    def measure(self, placements: Sequence[pin.SE3], previous: np.ndarray | None) -> np.ndarray:
+        """The task state from the placements of ``frames`` (continuous w.r.t. ``previous``)."""
+
+    def jacobian(
+        self, placements: Sequence[pin.SE3], jacobians: Sequence[np.ndarray]
+    ) -> np.ndarray:
+        """d(task coordinates)/dq, shape ``(dim, n)``."""
+
+    def error(self, reference: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """reference - state in task coordinates, shape ``(dim,)``."""
+
+    def slide(self, reference: np.ndarray, state: np.ndarray, jogged: np.ndarray) -> np.ndarray:
+        """The reference with its jogged coordinates (bool mask ``(dim,)``) moved to ``state``."""
+
+
+class DevelopedViewTask:
+    """Chosen developed-view coordinates (eq. 18-21) of one frame: any of l, z, h, alpha.
+
+    Coordinates in [m] (l, z, h) and [rad] (alpha); l is unwrapped across the +-pi R seam.
+    """
+
+    def __init__(self, frame: str, radius: float, coordinates: Sequence[str] = COORDINATES) -> None:
+        coords = tuple(coordinates)
+        bad = [c for c in coords if c not in COORDINATES] or (
+            [] if len(set(coords)) == len(coords) and coords else ["(empty or repeated)"]
+        )
+        if bad:
+            raise ParameterError(
+                f"task coordinates {coords!r}: {bad[0]!r} is not one of {', '.join(COORDINATES)}"
+            )
+        self.frames = (frame,)
+        self.radius = check_radius(radius)
+        self.coordinates = coords
+        self.labels = tuple(f"{frame}.{c}" for c in coords)
+        self._rows = np.array([COORDINATES.index(c) for c in coords])
+        self._heading = "alpha" in coords
+        self._l = coords.index("l") if "l" in coords else None
+        self._alpha = coords.index("alpha") if self._heading else None
+
+    def measure(self, placements: Sequence[pin.SE3], previous: np.ndarray | None) -> np.ndarray:
+        (m,) = placements
+        if self._heading:
+            full = coordinates(m.translation, m.rotation[:, 2], self.radius)
+        else:
+            full = point_coordinates(m.translation, self.radius)
+        state = full[self._rows]
+        if previous is not None and self._l is not None:
+            state[self._l] = unwrap_l(state[self._l], previous[self._l], self.radius)
+        return state
+
+    def jacobian(
+        self, placements: Sequence[pin.SE3], jacobians: Sequence[np.ndarray]
+    ) -> np.ndarray:
+        (m,), (jac,) = placements, jacobians
+        if self._heading:
+            return jacobian(jac, m.translation, m.rotation[:, 2], self.radius)[self._rows]
+        return (point_gradient(m.translation, self.radius) @ jac[:3])[self._rows]
+
+    def error(self, reference: np.ndarray, state: np.ndarray) -> np.ndarray:
+        e = reference - state
+        if self._alpha is not None:
+            e[self._alpha] = math.remainder(e[self._alpha], 2.0 * math.pi)
+        return e
+
+    def slide(self, reference: np.ndarray, state: np.ndarray, jogged: np.ndarray) -> np.ndarray:
+        return np.where(jogged, state, reference)
+
+
+def moving_frame(axis: np.ndarray) -> tuple[np.ndarray, bool]:
+    """R_f^b of eq. (9) for the tool axis x_6 (3,): columns x_f, y_f, z_f = x_6.
+
+    x_f = x_6 x e_z normalised (the printed eq. 9 omits the normalisation). Where x_6 is
+    (nearly) parallel to e_z it is undefined; then x_f = x_6 x e_x and the flag is True.
+    """
+    x_f = np.cross(axis, (0.0, 0.0, 1.0))
+    norm = np.linalg.norm(x_f)
+    degenerate = norm < 1e-6
+    if degenerate:
+        x_f = np.cross(axis, (1.0, 0.0, 0.0))
+        norm = np.linalg.norm(x_f)
+    x_f /= norm
+    y_f = np.cross(axis, x_f)
+    return np.column_stack([x_f, y_f, np.cross(x_f, y_f)]), bool(degenerate)
+
+
+class MovingFrameTask:
+    """5-DoF JOG of the alternative part (eq. 6-10): the tool position and the direction of
+    its axis (column ``axis`` of the frame rotation, x_6 by default), commanded in the moving
+    frame F_f of eq. (9): x, y, z [m/s] and rotations about x_f and y_f [rad/s]; the rotation
+    about z_f = x_6 is not controlled. The state is [O (3), x_6 (3)] in frame b.
+    """
+
+    labels_template = ("x", "y", "z", "rot_x", "rot_y")
+
+    def __init__(self, frame: str, axis: int = 0) -> None:
+        if axis not in (0, 1, 2):
+            raise ParameterError(f"axis must be 0, 1 or 2 (x, y, z of the frame), got {axis!r}")
+        self.frames = (frame,)
+        self.axis = axis
+        self.labels = tuple(f"{frame}.{c}" for c in self.labels_template)
+        self.degenerate = False
+
+    def measure(self, placements: Sequence[pin.SE3], previous: np.ndarray | None) -> np.ndarray:
+        (m,) = placements
+        return np.concatenate([m.translation, m.rotation[:, self.axis]])
+
+    def frame_rotation(self, state: np.ndarray) -> np.ndarray:
+        """R_f^b (3, 3) at a state; sets :attr:`degenerate` when x_6 is parallel to e_z."""
+        rotation, self.degenerate = moving_frame(state[3:])
+        return rotation
+
+    def jacobian(
+        self, placements: Sequence[pin.SE3], jacobians: Sequence[np.ndarray]
+    ) -> np.ndarray:
+        (m,), (jac,) = placements, jacobians
+        rt = self.frame_rotation(np.concatenate([m.translation, m.rotation[:, self.axis]])).T
+        return np.vstack([rt @ jac[:3], (rt @ jac[3:])[:2]])  # eq. (8), rows 1-5 (eq. 10)
+
+    def error(self, reference: np.ndarray, state: np.ndarray) -> np.ndarray:
+        rt = self.frame_rotation(state).T
+        turn = np.cross(state[3:], reference[3:])  # small rotation taking x_6 to its reference
+        return np.concatenate([rt @ (reference[:3] - state[:3]), (rt @ turn)[:2]])
+
+    def slide(self, reference: np.ndarray, state: np.ndarray, jogged: np.ndarray) -> np.ndarray:
+        rotation = self.frame_rotation(state)
+        held = rotation.T @ (reference[:3] - state[:3])
+        held[jogged[:3]] = 0.0
+        axis = state[3:] if jogged[3:].any() else reference[3:]
+        return np.concatenate([state[:3] + rotation @ held, axis])
