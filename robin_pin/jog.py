@@ -46,8 +46,8 @@ class JogStep:
     """Result of :meth:`JogController.step`.
 
     ``q`` (n,) next configuration [rad]; ``qdot`` (n,) applied joint velocities [rad/s];
-    ``x`` (m,) task coordinates at the input configuration; ``error`` (m,) reference minus
-    ``x`` of the held coordinates; ``sigma_min`` smallest singular value of the task
+    ``x`` task states at the input configuration (the coordinates for developed-view tasks,
+    l unwrapped); ``error`` (m,) reference minus state of the held (or tracked) coordinates; ``sigma_min`` smallest singular value of the task
     Jacobian; ``damping`` lambda used (0 = plain pseudo-inverse); ``velocity_scale`` <= 1,
     the factor applied to the task motion to respect the velocity limits (1 = as commanded);
     ``null_space_scale`` in [0, 1], the share of the null-space motion kept within the
@@ -275,11 +275,16 @@ class JogController:
         ratio = sigma_min / self.damping_threshold
         return sigma_min, self.max_damping * math.sqrt(1.0 - ratio**2)
 
-    def step(self, q: np.ndarray, xdot: np.ndarray, dt: float) -> JogStep:
+    def step(
+        self, q: np.ndarray, xdot: np.ndarray, dt: float, target: np.ndarray | None = None
+    ) -> JogStep:
         """One JOG step from ``q`` with task velocity ``xdot`` (dim,) for ``dt`` [s].
 
-        For the default task ``xdot = [dl, dz, dh, dalpha]/dt`` in [m/s, m/s, m/s, rad/s].
+        For the default task ``xdot = [dl, dz, dh, dalpha]`` in [m/s, m/s, m/s, rad/s].
         Coordinates with a zero command are held where they are (error feedback, footnote 2).
+        With ``target`` (the stacked task states, as :attr:`JogStep.x`; for developed-view
+        tasks the coordinates x_d), every coordinate is fed back to it instead: path
+        following, qdot = J^+ (xdot_d + K (x_d - x)) + N dw/dq.
         """
         q = self._check_q(q)
         xdot = check_vector(xdot, self.dim, "xdot")
@@ -289,16 +294,21 @@ class JogController:
         self._kinematics(q)
         frames = self._task_frames()
         states = self._measure(frames, self._previous)
-        if self._reference is None:
+        if target is not None:
+            bounds = np.cumsum([s.size for s in states])
+            target = check_vector(target, int(bounds[-1]), "target")
+            self._reference = np.split(target, bounds[:-1])
+        elif self._reference is None:
             self._reference = [s.copy() for s in states]
         jac = self._jacobian(frames)
         jogged = xdot != 0.0
         errors, offset = [], 0
         for i, task in enumerate(self.tasks):
             size = len(task.labels)
-            self._reference[i] = task.slide(
-                self._reference[i], states[i], jogged[offset : offset + size]
-            )
+            if target is None:
+                self._reference[i] = task.slide(
+                    self._reference[i], states[i], jogged[offset : offset + size]
+                )
             errors.append(task.error(self._reference[i], states[i]))
             offset += size
         error = np.concatenate(errors)
