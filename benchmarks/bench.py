@@ -1,0 +1,695 @@
+"""Benchmarks of the JOG step, its parts, two baselines and its scaling (issue 5).
+
+Usage::
+
+    python benchmarks/bench.py [--quick] [--json FILE] [--only NAMES] [--list]
+                               [--unset-openblas-coretype] [--profile]
+
+Every case runs in its own Python process (a fresh interpreter: no shared caches or state),
+one after the other. A case times a callable over a set of configurations recorded along a
+short run of the ``seed`` scenario (its script, a few steps per segment), in batches of about
+1 ms; a sample is the mean time per call of one batch, and the table gives the median and
+the spread of the samples (IQR p25-p75 and p10-p90) in microseconds. The garbage collector is
+left on (as in a control loop); the per-call loop overhead (about 0.05 us) is not subtracted.
+
+Cases (``--list``):
+
+- ``step``: the full ``JogController.step`` of the seed scenario (13 DoF, its 2 obstacles,
+  null-space term on, damping and limits checked);
+- ``part.*``: its pieces, called on the same inputs: Pinocchio kinematics
+  (``computeJointJacobians`` + ``updateFramePlacements``, the library calls the controller
+  makes), the six frame Jacobians, the controller's own ``_task_frames``, ``_point_data``,
+  the task's ``measure`` and ``jacobian`` (developed view, eq. 19-21),
+  ``objective_function.gradient`` (eq. 24-29) and ``_solve`` (damped inverse, null space,
+  limits). A private seam that is missing is replaced by the equivalent library call and
+  the table says so. ``other`` = step - the sum of the parts (checks, errors, JogStep);
+- ``baseline.matlab``: the report's method in plain numpy (``matlab_style.py``);
+- ``baseline.pink``: ``configuration.update`` + ``FrameTask.set_target`` + one
+  ``pink.solve_ik`` (FrameTask on ``ee`` + PostureTask, model limits) on the same robot,
+  when pink and a QP solver are importable (``pip install -e ".[bench]"``);
+- ``obstacles.N``: the step with N obstacles scattered over the developed view, a quarter of
+  them placed on the arm's extremal points or links so that their terms are active;
+- ``dof.N``: the step of a full ROBIN with N = 7 + 2 cells joints (seed obstacles).
+
+The results go to a JSON file (default ``benchmarks/results.json``, not committed). Speed is
+measured, never asserted. On CPUs where OPENBLAS_CORETYPE / OPENBLAS_L2_SIZE are set, a
+current numpy runs slower kernels; ``--unset-openblas-coretype`` removes both from the case
+processes' environment only, and the machine section records the kernel in use.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+DEFAULT_JSON = HERE / "results.json"
+OBSTACLE_COUNTS = (0, 2, 8, 32, 128)
+CELLS = (3, 6, 9, 18)
+OPENBLAS_VARIABLES = ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
+PARTS = (
+    "kinematics",
+    "frame_jacobians",
+    "task_frames",
+    "point_data",
+    "measure",
+    "dv_jacobian",
+    "objective_gradient",
+    "solve",
+)
+#: Parts whose sum, subtracted from the step, leaves ``other`` (frame_jacobians overlaps
+#: task_frames + point_data and is not counted).
+STEP_PARTS = tuple(p for p in PARTS if p != "frame_jacobians")
+#: How many inputs of a step case hit each branch (position_limited re-solves).
+FLAGS = ("velocity_scaled", "null_space_scaled", "position_limited", "damped")
+
+
+def case_names() -> list[str]:
+    return [
+        "step",
+        *(f"part.{p}" for p in PARTS),
+        "baseline.matlab",
+        "baseline.pink",
+        *(f"obstacles.{n}" for n in OBSTACLE_COUNTS),
+        *(f"dof.{7 + 2 * c}" for c in CELLS),
+    ]
+
+
+# ---------------------------------------------------------------------------------------
+# worker side: one case in this process
+# ---------------------------------------------------------------------------------------
+def measure(fn, count: int, budget: float, quick: bool) -> dict:
+    """Time ``fn(i)`` for i cycling over ``count`` inputs: batches of ~1 ms for ``budget`` s."""
+    warm_until = time.perf_counter() + min(0.2 * budget, 0.3)
+    calls = 0
+    start = time.perf_counter()
+    while calls < count or time.perf_counter() < warm_until:
+        fn(calls % count)
+        calls += 1
+    per_call = (time.perf_counter() - start) / calls
+    batch = max(1, round(1e-3 / per_call))
+    min_samples = 10 if quick else 30
+    samples: list[float] = []
+    gc.collect()
+    i = 0
+    end = time.perf_counter() + budget
+    clock = time.perf_counter_ns
+    while len(samples) < min_samples or (time.perf_counter() < end and len(samples) < 20000):
+        t0 = clock()
+        for _ in range(batch):
+            fn(i % count)
+            i += 1
+        samples.append((clock() - t0) / batch / 1e3)
+    quartiles = statistics.quantiles(samples, n=4, method="inclusive")
+    deciles = statistics.quantiles(samples, n=10, method="inclusive")
+    return {
+        "median_us": statistics.median(samples),
+        "p10_us": deciles[0],
+        "p25_us": quartiles[0],
+        "p75_us": quartiles[2],
+        "p90_us": deciles[8],
+        "samples": len(samples),
+        "batch": batch,
+        "calls": i,
+        "inputs": count,
+    }
+
+
+def seed_setup(cells: int = 3, quick: bool = False):
+    """Scenario, robot, controller and the (q, xdot) inputs along a short seed run."""
+    import numpy as np
+
+    import robin_pin
+    from robin_pin.scenario import load_scenario
+
+    scenario = load_scenario("seed")
+    if cells == 3:
+        robot = scenario.load_robot()
+    else:
+        robot = robin_pin.load("full", cells=cells, **scenario.robot_parameters)
+    runner = scenario.controller(robot)
+    q = scenario.start_configuration(robot)
+    steps, stride = (20, 5) if quick else (50, 10)
+    inputs = []
+    for segment in scenario.script:
+        for k in range(steps):
+            if k % stride == 0:
+                inputs.append((q.copy(), np.array(segment.xdot, dtype=float)))
+            q = runner.step(q, segment.xdot, scenario.dt).q
+    return scenario, robot, scenario.controller(robot), inputs
+
+
+def scattered_obstacles(count: int, controller, inputs, radius: float, seed: int = 5):
+    """``count`` obstacles: a quarter on the extremal points / links along the run (active
+    terms), the rest uniform over l in [-pi R, pi R) and z in [-0.5, 1.5] m."""
+    import numpy as np
+
+    from robin_pin import CircularObstacle
+
+    rng = np.random.default_rng(seed)
+    margin = controller.objective_function.margin
+    points = [controller.objective_terms(q).points for q, _ in inputs]  # (P, 3) each
+    near = math.ceil(count / 4)
+    out = []
+    for j in range(count):
+        r = float(rng.uniform(0.02, 0.06))
+        if j < near:
+            pts = points[int(rng.integers(len(points)))]
+            i = int(rng.integers(len(pts) - 1))
+            t = 0.0 if j % 2 == 0 else 0.5  # a point, or the middle of a link
+            centre = (1 - t) * pts[i, :2] + t * pts[i + 1, :2]
+            angle = rng.uniform(0, 2 * math.pi)
+            offset = rng.uniform(0.3, 0.8) * (r + margin)
+            l = centre[0] + offset * math.cos(angle)
+            z = centre[1] + offset * math.sin(angle)
+            l = (l + math.pi * radius) % (2 * math.pi * radius) - math.pi * radius
+        else:
+            l = float(rng.uniform(-math.pi * radius, math.pi * radius))
+            z = float(rng.uniform(-0.5, 1.5))
+            r = float(rng.uniform(0.02, 0.08))
+        out.append(CircularObstacle(float(l), float(z), r))
+    return out
+
+
+def active_pairs(controller, inputs) -> float:
+    """Mean number of (point or link, obstacle) pairs within reach (clearance < margin)."""
+    if not controller.objective_function.obstacles:
+        return 0.0
+    margin = controller.objective_function.margin
+    counts = []
+    for q, _ in inputs:
+        terms = controller.objective_terms(q)
+        counts.append(
+            int((terms.point_clearance < margin).sum() + (terms.link_clearance < margin).sum())
+        )
+    return float(sum(counts) / len(counts))
+
+
+def step_case(controller, inputs, dt, budget, quick, info):
+    flags = dict.fromkeys(FLAGS, 0)
+    for q, xdot in inputs:
+        s = controller.step(q, xdot, dt)
+        flags["velocity_scaled"] += s.velocity_scale < 1.0
+        flags["null_space_scaled"] += s.null_space_scale < 1.0
+        flags["position_limited"] += bool(s.limited_joints)
+        flags["damped"] += s.damping > 0.0
+    info["flags"] = {k: int(v) for k, v in flags.items()}
+    info["nq"] = controller.model.nq
+    info["obstacles"] = len(controller.objective_function.obstacles)
+    info["points"] = len(controller.points)
+    step = controller.step
+
+    def fn(i):
+        q, xdot = inputs[i]
+        step(q, xdot, dt)
+
+    return measure(fn, len(inputs), budget, quick)
+
+
+def part_case(name, controller, inputs, dt, budget, quick, info):
+    import numpy as np
+    import pinocchio as pin
+
+    LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    model = controller.model
+    task = controller.tasks[0]
+    ee = model.getFrameId(task.frames[0])
+    point_ids = [model.getFrameId(p) for p in controller.points]
+    datas = []
+    for q, _ in inputs:
+        data = model.createData()
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        datas.append(data)
+    placements = [d.oMf[ee].copy() for d in datas]
+    frame_jac = [pin.getFrameJacobian(model, d, ee, LWA) for d in datas]
+    origins = [np.array([d.oMf[i].translation for i in point_ids]) for d in datas]
+    lin_jac = [
+        np.array([pin.getFrameJacobian(model, d, i, LWA)[:3] for i in point_ids]) for d in datas
+    ]
+    jacobians = [controller.task_jacobian(q) for q, _ in inputs]
+    gradients = [controller.null_space_gain * controller.objective_gradient(q) for q, _ in inputs]
+    info["seam"] = "controller"
+
+    def with_data(method):
+        def fn(i):
+            controller.data = datas[i]
+            method()
+
+        return fn
+
+    if name == "kinematics":
+        info["seam"] = "library: pin.computeJointJacobians + pin.updateFramePlacements"
+        work = [model.createData() for _ in inputs]
+
+        def fn(i):
+            pin.computeJointJacobians(model, work[i], inputs[i][0])
+            pin.updateFramePlacements(model, work[i])
+
+    elif name == "frame_jacobians":
+        ids = [ee, *point_ids]
+        info["seam"] = f"library: oMf + pin.getFrameJacobian(LWA) for {len(ids)} frames"
+
+        def fn(i):
+            data = datas[i]
+            for f in ids:
+                data.oMf[f]
+                pin.getFrameJacobian(model, data, f, LWA)
+
+    elif name == "task_frames":
+        if hasattr(controller, "_task_frames"):
+            info["seam"] = "JogController._task_frames (private)"
+            fn = with_data(controller._task_frames)
+        else:
+            info["seam"] = "library: oMf + pin.getFrameJacobian of the task frame (no seam)"
+
+            def fn(i):
+                datas[i].oMf[ee]
+                pin.getFrameJacobian(model, datas[i], ee, LWA)
+
+    elif name == "point_data":
+        if hasattr(controller, "_point_data"):
+            info["seam"] = "JogController._point_data (private)"
+            fn = with_data(controller._point_data)
+        else:
+            info["seam"] = "library: stacked oMf and getFrameJacobian[:3] (no seam)"
+
+            def fn(i):
+                data = datas[i]
+                np.array([data.oMf[f].translation for f in point_ids])
+                np.array([pin.getFrameJacobian(model, data, f, LWA)[:3] for f in point_ids])
+
+    elif name == "measure":
+        info["seam"] = f"{type(task).__name__}.measure (developed_view.coordinates)"
+
+        def fn(i):
+            task.measure([placements[i]], None)
+
+    elif name == "dv_jacobian":
+        info["seam"] = f"{type(task).__name__}.jacobian (developed_view.jacobian, eq. 21)"
+
+        def fn(i):
+            task.jacobian([placements[i]], [frame_jac[i]])
+
+    elif name == "objective_gradient":
+        info["seam"] = "JogController.objective_function.gradient"
+        gradient = controller.objective_function.gradient
+
+        def fn(i):
+            gradient(origins[i], lin_jac[i])
+
+    elif name == "solve":
+        if hasattr(controller, "_solve"):
+            info["seam"] = "JogController._solve (private)"
+            solve = controller._solve
+
+            def fn(i):
+                solve(inputs[i][0], jacobians[i], inputs[i][1], gradients[i], dt)
+
+        else:
+            info["seam"] = "numpy equivalent: J^T (J J^T)^-1 twice, no limits (no seam)"
+
+            def fn(i):
+                J, g, xdot = jacobians[i], gradients[i], inputs[i][1]
+                gram = J @ J.T
+                np.linalg.eigvalsh(gram)
+                J.T @ np.linalg.solve(gram, xdot) + g - J.T @ np.linalg.solve(gram, J @ g)
+
+    else:
+        raise SystemExit(f"unknown part {name!r}")
+    return measure(fn, len(inputs), budget, quick)
+
+
+def matlab_case(scenario, controller, inputs, budget, quick, info):
+    import robin_pin
+
+    sys.path.insert(0, str(HERE))
+    from matlab_style import MatlabStyleJog
+
+    params = {**robin_pin.default_parameters(), **scenario.robot_parameters}
+    options = scenario.controller_options
+    baseline = MatlabStyleJog(
+        params,
+        scenario.obstacles,
+        options.get("h_star", 0.08),
+        height_weights=options.get("height_weights", 1.0),
+        obstacle_weights=options.get("obstacle_weights", 1.0),
+        margin=options.get("margin", 0.02),
+        null_space_gain=options.get("null_space_gain", 1.0),
+    )
+    info["seam"] = "matlab_style.MatlabStyleJog.step (D-H loop, pinv, python loops)"
+    info["nq"] = baseline.n
+    step, dt = baseline.step, scenario.dt
+
+    def fn(i):
+        q, xdot = inputs[i]
+        step(q, xdot, dt)
+
+    return measure(fn, len(inputs), budget, quick)
+
+
+def pink_case(robot, inputs, dt, budget, quick, info):
+    try:
+        import pink
+        import qpsolvers
+        from pink.tasks import FrameTask, PostureTask
+    except ImportError as error:
+        return {"skipped": f"pink not importable ({error}); pip install -e '.[bench]'"}
+    solvers = list(qpsolvers.available_solvers)
+    if not solvers:
+        return {"skipped": "no QP solver for qpsolvers; pip install 'qpsolvers[daqp]'"}
+    solver = "daqp" if "daqp" in solvers else solvers[0]
+    import pinocchio as pin
+
+    model = robot.model
+    data = model.createData()
+    configuration = pink.Configuration(model, data, inputs[0][0])
+    ee_task = FrameTask("ee", position_cost=1.0, orientation_cost=1.0)
+    posture = PostureTask(cost=1e-3)
+    posture.set_target(inputs[0][0])
+    tasks = [ee_task, posture]
+    # the target of each input: the ee placement at the next input along the run
+    targets = []
+    for k in range(len(inputs)):
+        pin.framesForwardKinematics(model, data, inputs[(k + 1) % len(inputs)][0])
+        targets.append(data.oMf[model.getFrameId("ee")].copy())
+    info["seam"] = f"pink {pink.__version__}: update + set_target + solve_ik({solver})"
+    info["solver"] = solver
+    info["available_solvers"] = solvers
+    info["nq"] = model.nq
+
+    def fn(i):
+        configuration.update(inputs[i][0])
+        ee_task.set_target(targets[i])
+        pink.solve_ik(configuration, tasks, dt, solver=solver)
+
+    return measure(fn, len(inputs), budget, quick)
+
+
+def machine_info() -> dict:
+    import numpy as np
+    import pinocchio
+
+    info = {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "cpus": os.cpu_count(),
+        "numpy": np.__version__,
+        "pinocchio": pinocchio.__version__,
+        "env": {v: os.environ.get(v) for v in (*OPENBLAS_VARIABLES, "OPENBLAS_NUM_THREADS")},
+    }
+    try:
+        with open("/proc/cpuinfo") as f:
+            info["cpu"] = next(
+                (line.split(":", 1)[1].strip() for line in f if line.startswith("model name")),
+                platform.processor(),
+            )
+    except OSError:
+        info["cpu"] = platform.processor()
+    try:
+        blas = np.show_config(mode="dicts")["Build Dependencies"]["blas"]
+        info["blas"] = f"{blas.get('name')} {blas.get('version')}"
+    except Exception:  # numpy < 1.26 has no mode="dicts"
+        info["blas"] = "unknown"
+    try:
+        import threadpoolctl
+
+        info["threadpools"] = [
+            {k: p.get(k) for k in ("internal_api", "version", "architecture", "num_threads")}
+            for p in threadpoolctl.threadpool_info()
+        ]
+    except ImportError:
+        info["threadpools"] = "threadpoolctl not installed"
+    for package in ("pin-pink", "qpsolvers", "daqp"):
+        try:
+            from importlib.metadata import version
+
+            info[package] = version(package)
+        except Exception:
+            info[package] = None
+    return info
+
+
+def worker(name: str, budget: float, quick: bool) -> dict:
+    if name == "_info":
+        return machine_info()
+    info: dict = {}
+    if name.startswith("dof."):
+        cells = (int(name.split(".")[1]) - 7) // 2
+        scenario, robot, controller, inputs = seed_setup(cells, quick)
+    else:
+        scenario, robot, controller, inputs = seed_setup(3, quick)
+    dt = scenario.dt
+    if name == "step" or name.startswith("dof."):
+        stats = step_case(controller, inputs, dt, budget, quick, info)
+        info["active_pairs"] = active_pairs(controller, inputs)
+    elif name.startswith("obstacles."):
+        from robin_pin import JogController
+
+        count = int(name.split(".")[1])
+        obstacles = scattered_obstacles(count, controller, inputs, scenario.pipe_radius)
+        # as scenario.controller(robot), with these obstacles in place of the seed's
+        controller = JogController(
+            robot, scenario.pipe_radius, obstacles, **scenario.controller_options
+        )
+        stats = step_case(controller, inputs, dt, budget, quick, info)
+        info["active_pairs"] = active_pairs(controller, inputs)
+    elif name.startswith("part."):
+        stats = part_case(name[5:], controller, inputs, dt, budget, quick, info)
+    elif name == "baseline.matlab":
+        stats = matlab_case(scenario, controller, inputs, budget, quick, info)
+    elif name == "baseline.pink":
+        stats = pink_case(robot, inputs, dt, budget, quick, info)
+    else:
+        raise SystemExit(f"unknown case {name!r}")
+    return {**info, **stats}
+
+
+# ---------------------------------------------------------------------------------------
+# parent side: run the cases, print the table, write JSON
+# ---------------------------------------------------------------------------------------
+def select(only: str | None) -> list[str]:
+    names = case_names()
+    if not only:
+        return names
+    wanted = [w.strip() for w in only.split(",") if w.strip()]
+    chosen = [n for n in names if any(n == w or n.split(".")[0] == w for w in wanted)]
+    unknown = [w for w in wanted if not any(n == w or n.split(".")[0] == w for n in names)]
+    if unknown:
+        raise SystemExit(f"unknown case(s) {', '.join(unknown)}; --list shows them")
+    return chosen
+
+
+def run_case(name: str, budget: float, quick: bool, env: dict) -> dict:
+    command = [sys.executable, str(Path(__file__).resolve()), "--worker", name]
+    command += ["--budget", repr(budget)] + (["--quick"] if quick else [])
+    start = time.perf_counter()
+    try:
+        done = subprocess.run(
+            command, capture_output=True, text=True, env=env, timeout=120 + 10 * budget
+        )
+    except subprocess.TimeoutExpired:
+        return {"error": "timed out"}
+    wall = time.perf_counter() - start
+    if done.returncode != 0:
+        tail = (done.stderr or done.stdout).strip().splitlines()[-3:]
+        return {"error": " | ".join(tail) or f"exit code {done.returncode}", "wall_s": wall}
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    result["wall_s"] = wall
+    return result
+
+
+def _median(results: dict, name: str) -> float | None:
+    return results.get(name, {}).get("median_us")
+
+
+def summarize(results: dict) -> dict:
+    summary: dict = {}
+    step = _median(results, "step")
+    parts = [_median(results, f"part.{p}") for p in STEP_PARTS]
+    if step is not None and all(p is not None for p in parts):
+        summary["other_us"] = step - sum(parts)
+    for base in ("matlab", "pink"):
+        b = _median(results, f"baseline.{base}")
+        if step is not None and b is not None:
+            summary[f"step_over_{base}"] = step / b
+    obstacles = {n: _median(results, f"obstacles.{n}") for n in OBSTACLE_COUNTS}
+    if obstacles[0] is not None and obstacles[128] is not None:
+        summary["us_per_obstacle_0_to_128"] = (obstacles[128] - obstacles[0]) / 128
+    if obstacles[32] is not None and obstacles[128] is not None:
+        summary["us_per_obstacle_32_to_128"] = (obstacles[128] - obstacles[32]) / 96
+    dof = {7 + 2 * c: _median(results, f"dof.{7 + 2 * c}") for c in CELLS}
+    if dof[13] is not None and dof[43] is not None:
+        summary["dof_exponent_13_to_43"] = math.log(dof[43] / dof[13]) / math.log(43 / 13)
+    return summary
+
+
+def _fmt(value: float | None, digits: int = 1) -> str:
+    if value is None:
+        return "-"
+    return f"{value:.{digits}f}" if value < 1000 else f"{value:.0f}"
+
+
+def table(results: dict, summary: dict) -> str:
+    step = _median(results, "step")
+    refs = {"step": step, "matlab": _median(results, "baseline.matlab")}
+    refs["pink"] = _median(results, "baseline.pink")
+    head = (
+        f"{'case':<22}{'median us':>10}{'IQR us':>16}{'p10-p90 us':>18}"
+        f"{'/step':>8}{'/matlab':>9}{'/pink':>8}  notes"
+    )
+    lines = [head, "-" * len(head)]
+    rows = list(results.items())
+    if "other_us" in summary:
+        rows.insert(
+            1 + len(PARTS) if "step" in results else len(rows),
+            ("part.other", {"median_us": summary["other_us"], "seam": "step - sum of parts"}),
+        )
+    for name, r in rows:
+        if "median_us" not in r:
+            lines.append(f"{name:<22}{r.get('skipped') or 'ERROR: ' + r.get('error', '?')}")
+            continue
+        m = r["median_us"]
+        iqr = f"{_fmt(r['p25_us'])}-{_fmt(r['p75_us'])}" if "p25_us" in r else "-"
+        p1090 = f"{_fmt(r['p10_us'])}-{_fmt(r['p90_us'])}" if "p10_us" in r else "-"
+        ratios = [_fmt(m / v, 3) if v else "-" for v in refs.values()]
+        notes = []
+        if "nq" in r and not name.startswith("part."):
+            notes.append(f"{r['nq']} DoF")
+        if "obstacles" in r:
+            notes.append(f"{r['obstacles']} obst, {r.get('active_pairs', 0):.1f} active pairs")
+        hit = [f"{k} {v}/{r['inputs']}" for k, v in r.get("flags", {}).items() if v]
+        if hit:
+            notes.append(", ".join(hit))
+        if "seam" in r:
+            notes.append(r["seam"])
+        lines.append(
+            f"{name:<22}{_fmt(m):>10}{iqr:>16}{p1090:>18}"
+            f"{ratios[0]:>8}{ratios[1]:>9}{ratios[2]:>8}  {'; '.join(notes)}"
+        )
+    lines.append("")
+    if "step_over_matlab" in summary:
+        lines.append(f"step is {1 / summary['step_over_matlab']:.1f}x faster than matlab-style")
+    if "step_over_pink" in summary:
+        lines.append(f"step costs {summary['step_over_pink']:.2f} of one pink step")
+    if "us_per_obstacle_0_to_128" in summary:
+        lines.append(
+            f"cost per obstacle: {summary['us_per_obstacle_0_to_128']:.2f} us (0 -> 128), "
+            f"{summary.get('us_per_obstacle_32_to_128', math.nan):.2f} us (32 -> 128)"
+        )
+    if "dof_exponent_13_to_43" in summary:
+        lines.append(
+            f"step cost ~ DoF^{summary['dof_exponent_13_to_43']:.2f} from 13 to 43 DoF (1 = linear)"
+        )
+    return "\n".join(lines)
+
+
+def profile(quick: bool) -> None:
+    """cProfile of the seed step over the run inputs (printed, sorted by own time)."""
+    import cProfile
+    import pstats
+
+    scenario, _, controller, inputs = seed_setup(3, quick)
+    n = 500 if quick else 5000
+    for q, xdot in inputs:
+        controller.step(q, xdot, scenario.dt)
+    profiler = cProfile.Profile()
+    profiler.enable()
+    for i in range(n):
+        q, xdot = inputs[i % len(inputs)]
+        controller.step(q, xdot, scenario.dt)
+    profiler.disable()
+    print(f"cProfile of {n} JogController.step calls (seed, 13 DoF); times include overhead")
+    stats = pstats.Stats(profiler).strip_dirs().sort_stats("tottime")
+    stats.print_stats(35)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="short budgets (< 30 s in all)")
+    parser.add_argument("--json", type=Path, default=DEFAULT_JSON, help="results file")
+    parser.add_argument("--only", help="comma-separated cases or groups (step, part, ...)")
+    parser.add_argument("--list", action="store_true", help="list the cases and exit")
+    parser.add_argument("--budget", type=float, help="timing seconds per case")
+    parser.add_argument(
+        "--unset-openblas-coretype",
+        action="store_true",
+        help="remove OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE from the case processes",
+    )
+    parser.add_argument("--profile", action="store_true", help="cProfile the step and exit")
+    parser.add_argument("--worker", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.worker:
+        budget = args.budget if args.budget is not None else 1.0
+        print(json.dumps(worker(args.worker, budget, args.quick)))
+        return 0
+    if args.list:
+        print("\n".join(case_names()))
+        return 0
+    if args.profile:
+        profile(args.quick)
+        return 0
+    budget = args.budget if args.budget is not None else (0.25 if args.quick else 3.0)
+    names = select(args.only)
+    env = dict(os.environ)
+    if args.unset_openblas_coretype:
+        for variable in OPENBLAS_VARIABLES:
+            env.pop(variable, None)
+    set_vars = [v for v in OPENBLAS_VARIABLES if env.get(v)]
+    if set_vars:
+        print(f"note: {', '.join(set_vars)} set for the cases (slower numpy kernels); see --help")
+    started = time.time()
+    machine = run_case("_info", 0.0, args.quick, env)
+    machine["loadavg_start"] = os.getloadavg()
+    if machine["loadavg_start"][0] > 0.5:
+        print(
+            f"note: load average {machine['loadavg_start'][0]:.2f}: other processes share the "
+            "CPUs, so the medians are inflated and the spreads wide"
+        )
+    results: dict = {}
+    for name in names:
+        print(f"  {name} ...", end="", flush=True, file=sys.stderr)
+        results[name] = run_case(name, budget, args.quick, env)
+        r = results[name]
+        shown = f"{r['median_us']:.1f} us" if "median_us" in r else r.get("skipped", "error")
+        print(f" {shown}", file=sys.stderr)
+    machine["loadavg_end"] = os.getloadavg()
+    summary = summarize(results)
+    print(
+        f"\n{machine.get('cpu')} ({machine.get('cpus')} CPUs), Python {machine.get('python')}, "
+        f"numpy {machine.get('numpy')} ({machine.get('blas')}), pinocchio "
+        f"{machine.get('pinocchio')}, pink {machine.get('pin-pink')}; load "
+        f"{machine['loadavg_start'][0]:.2f} -> {machine['loadavg_end'][0]:.2f}\n"
+    )
+    print(table(results, summary))
+    elapsed = time.time() - started
+    print(f"\n{len(names)} cases in {elapsed:.0f} s; JSON: {args.json}")
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(
+        json.dumps(
+            {
+                "machine": machine,
+                "settings": {"quick": args.quick, "budget_s": budget, "cases": names},
+                "cases": results,
+                "summary": summary,
+                "elapsed_s": elapsed,
+            },
+            indent=2,
+        )
+        + "\n"
+    )
+    errors = [n for n, r in results.items() if "error" in r]
+    return 1 if errors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
