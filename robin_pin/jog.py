@@ -28,6 +28,10 @@ from robin_pin.tasks import DevelopedViewTask, MovingFrameTask, Task
 
 #: Extremal points of the 13-DoF robot (eq. 22): origins of these D-H frames.
 EXTREMAL_FRAMES: tuple[str, ...] = ("dh_4", "dh_6", "dh_8", "dh_10", "dh_13")
+#: Share of the velocity limits the solver plans with; the rest is room for the corrector.
+VELOCITY_HEADROOM = 0.999
+#: Most Newton corrections of one step (see JogController._correct).
+CORRECTOR_ITERATIONS = 3
 #: Tolerance [rad] on a configuration given slightly outside its joint limits.
 LIMIT_TOLERANCE = 1e-9
 
@@ -45,14 +49,16 @@ def extremal_frames(nq: int) -> tuple[str, ...]:
 class JogStep:
     """Result of :meth:`JogController.step`.
 
-    ``q`` (n,) next configuration [rad]; ``qdot`` (n,) applied joint velocities [rad/s];
-    ``x`` task states at the input configuration (the coordinates for developed-view tasks,
-    l unwrapped); ``error`` (m,) reference minus state of the held (or tracked) coordinates; ``sigma_min`` smallest singular value of the task
-    Jacobian; ``damping`` lambda used (0 = plain pseudo-inverse); ``velocity_scale`` <= 1,
-    the factor applied to the task motion to respect the velocity limits (1 = as commanded);
-    ``null_space_scale`` in [0, 1], the share of the null-space motion kept within the
-    velocity limits (the task has priority); ``limited_joints`` joints stopped at
-    a position limit; ``frame_degenerate`` a moving frame F_f was undefined (eq. 9).
+    ``q`` (n,) next configuration [rad]; ``qdot`` (n,) = (q - q_input) / dt, the joint
+    velocities [rad/s] that take the robot there; ``x`` task states at the input
+    configuration (the coordinates for developed-view tasks, l unwrapped); ``error`` (m,)
+    reference minus state of the held (or tracked) coordinates; ``sigma_min`` smallest
+    singular value of the task Jacobian; ``damping`` lambda used (0 = the plain
+    pseudo-inverse); ``velocity_scale`` <= 1, the factor applied to the task motion to
+    respect the velocity limits (1 = as commanded); ``null_space_scale`` in [0, 1], the
+    share of the null-space motion kept within the velocity limits (the task has
+    priority); ``limited_joints`` joints stopped at a position limit; ``frame_degenerate``
+    a moving frame F_f was undefined (eq. 9).
     """
 
     q: np.ndarray
@@ -98,7 +104,10 @@ class JogController:
     ``obstacle_weights`` k1_i, ``margin`` [m] (see :class:`Objective`); ``null_space_gain``
     k0; ``feedback_gain`` K [1/s] on held coordinates; ``damping_threshold`` [-] below which
     the smallest singular value triggers damping up to ``max_damping``; ``locked_joints``
-    never move; ``optimize`` switches the null-space term.
+    never move; ``optimize`` switches the null-space term; ``corrector`` adds one Newton
+    correction at the next configuration (one more forward-kinematics pass) so that the
+    task moves as commanded to second order in the step (a pure null-space step then
+    leaves the task coordinates still to ~1e-12 instead of O(|qdot dt|^2)).
     """
 
     def __init__(
@@ -120,6 +129,7 @@ class JogController:
         max_damping: float = 0.05,
         locked_joints: Sequence[str] = (),
         optimize: bool = True,
+        corrector: bool = True,
     ) -> None:
         model = robot.model if isinstance(robot, pin.RobotWrapper) else robot
         if not isinstance(model, pin.Model):
@@ -155,6 +165,7 @@ class JogController:
         self.damping_threshold = _positive("damping_threshold", damping_threshold)
         self.max_damping = _positive("max_damping", max_damping, zero=True)
         self.optimize = bool(optimize)
+        self.corrector = bool(corrector)
         joint_names = list(model.names)[1:]
         self.joint_names = tuple(joint_names)
         self._locked = np.zeros(model.nv, dtype=bool)
@@ -181,6 +192,7 @@ class JogController:
         self._reference: list[np.ndarray] | None = None
         self._previous: list[np.ndarray | None] = [None] * len(self.tasks)
         self._last_q: np.ndarray | None = None
+        self._jogged = np.zeros(self.dim, dtype=bool)
 
     # -- kinematics ----------------------------------------------------------------------
     def _check_q(self, q: object) -> np.ndarray:
@@ -191,8 +203,8 @@ class JogController:
         if outside.size:
             i = outside[0]
             raise ConfigurationError(
-                f"q[{i}] = {q[i]!r} ({self.joint_names[i]}) is outside its limits "
-                f"[{self.lower[i]!r}, {self.upper[i]!r}]"
+                f"q[{i}] = {float(q[i])!r} ({self.joint_names[i]}) is outside its limits "
+                f"[{float(self.lower[i])!r}, {float(self.upper[i])!r}]"
             )
         return np.clip(q, self.lower, self.upper)
 
@@ -301,7 +313,9 @@ class JogController:
         elif self._reference is None:
             self._reference = [s.copy() for s in states]
         jac = self._jacobian(frames)
-        jogged = xdot != 0.0
+        # a coordinate released now is held where this step finds it (after its last jog)
+        jogged = (xdot != 0.0) | self._jogged
+        self._jogged = xdot != 0.0
         errors, offset = [], 0
         for i, task in enumerate(self.tasks):
             size = len(task.labels)
@@ -321,6 +335,10 @@ class JogController:
             q, jac, command, gradient, dt
         )
         q_next = np.clip(q + qdot * dt, self.lower, self.upper)  # rounding guard only
+        if self.corrector:
+            fixed = limited | self._locked
+            q_next = self._correct(q, q_next, jac, qdot * dt, states, fixed, damping, dt)
+            qdot = (q_next - q) / dt
         self._previous = states
         self._last_q = q_next.copy()
         return JogStep(
@@ -336,6 +354,42 @@ class JogController:
             frame_degenerate=degenerate,
         )
 
+    def _correct(self, q, q_next, jac, dq, states, fixed, damping, dt) -> np.ndarray:
+        """Newton corrections at ``q_next`` so that the task moves by ``jac @ dq`` (what the
+        linear model promised): a null-space step then leaves the task still and a jogged
+        coordinate moves as commanded, up to O(|dq|^3) after one correction; a second one
+        is made while the last was larger than 1e-8 rad (three at most: the Jacobian at q
+        is reused, so each one gains a factor ~|dq|). A correction that would cross a
+        position or velocity limit is not applied."""
+        free = ~fixed
+        jf = jac[:, free]
+        gram = jf @ jf.T
+        gram[np.diag_indices_from(gram)] += damping**2
+        goal = jac @ dq
+        for _ in range(CORRECTOR_ITERATIONS):
+            pin.forwardKinematics(self.model, self.data, q_next)
+            placements = {
+                name: pin.updateFramePlacement(self.model, self.data, i)
+                for name, i in zip(self._frames, self._frame_ids, strict=True)
+            }
+            residual, offset = goal.copy(), 0
+            for task, state in zip(self.tasks, states, strict=True):
+                size = len(task.labels)
+                moved = task.measure([placements[f] for f in task.frames], state)
+                residual[offset : offset + size] += task.error(state, moved)
+                offset += size
+            corrected = q_next.copy()
+            corrected[free] += jf.T @ np.linalg.solve(gram, residual)
+            inside = np.all(corrected <= self.upper) and np.all(corrected >= self.lower)
+            slow = np.all(np.abs(corrected - q) <= self.velocity_limit * dt)
+            if not (inside and slow):
+                return q_next
+            small = np.max(np.abs(corrected - q_next)) <= 1e-8
+            q_next = corrected
+            if small:
+                break
+        return q_next
+
     def _solve(self, q, jac, command, gradient, dt):
         """Damped pseudo-inverse and null-space term, within the limits.
 
@@ -347,7 +401,7 @@ class JogController:
         fixed = self._locked.copy()
         limited = np.zeros(n, dtype=bool)
         qdot = np.zeros(n)
-        vmax = self.velocity_limit
+        vmax = self.velocity_limit * VELOCITY_HEADROOM
         for _ in range(n + 1):
             free = ~fixed
             jf = jac[:, free]
@@ -397,6 +451,9 @@ def conventional_controller(
         DevelopedViewTask("dh_5", radius, ("h",)),
     ]
     options.setdefault("locked_joints", ("joint_7",))
+    # the heights of O3 and O5 move little per radian (L2 is short): sigma_min is about
+    # 0.003-0.01 at typical poses, so damping starts lower than for the 13-DoF JOG
+    options.setdefault("damping_threshold", 1e-3)
     return JogController(robot, radius, tasks=tasks, points=(), **options)
 
 

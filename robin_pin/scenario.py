@@ -106,8 +106,9 @@ class Scenario:
         if bad.size:
             i = bad[0]
             raise ScenarioError(
-                f"{self.source}: start.q[{i}] = {q[i]!r} is outside the limits of joint_{i + 1} "
-                f"[{model.lowerPositionLimit[i]!r}, {model.upperPositionLimit[i]!r}]"
+                f"{self.source}: start.q[{i}] = {float(q[i])!r} is outside the limits of "
+                f"joint_{i + 1} [{float(model.lowerPositionLimit[i])!r}, "
+                f"{float(model.upperPositionLimit[i])!r}]"
             )
         return q
 

@@ -1,0 +1,238 @@
+"""JOG demo of the ROBIN robot: jog it from the keyboard, or play a scenario's JOG script.
+
+    python scripts/jog_demo.py                            keyboard JOG, browser view
+    python scripts/jog_demo.py --no-viewer                keyboard JOG in the terminal only
+    python scripts/jog_demo.py --no-viewer --script --out out/   headless script + files
+
+Keyboard mode: the three controllers of the report (1: 13-DoF developed-view JOG, 2: the
+alternative part's 5-DoF JOG in F_f, 3: the conventional part), ? for the key map, x to
+quit; a held key jogs, its release stops the motion within 0.1 s (a tap jogs for
+--key-delay). See docs/demo.md. --script plays the scenario's script (in real time with
+the viewer) and prints its summary with and without the null-space term. --out writes
+trajectory.csv, summary.txt and the plots; --html a self-contained animation of the run.
+Ctrl-C at any moment keeps what was run (written to --out / --html), ends the browser
+view's server and restores the terminal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+from pathlib import Path
+
+from robin_pin import keyboard as kb
+from robin_pin.exceptions import RobinError
+from robin_pin.runs import Run, format_summaries, run_scenario, summarize, write_csv
+from robin_pin.scenario import load_scenario, shipped_scenarios
+
+HTML_FPS = 20.0  # frames per second of the --html animation
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of seconds: {text!r}") from None
+    if not (math.isfinite(value) and 0.0 < value <= 5.0):
+        raise argparse.ArgumentTypeError(f"must be in (0, 5] s, got {text!r}")
+    return value
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog="jog_demo.py", description=__doc__, formatter_class=argparse.RawTextHelpFormatter
+    )
+    parser.add_argument(
+        "--scenario",
+        default="seed",
+        help=f"shipped name ({', '.join(shipped_scenarios())}) or a TOML file",
+    )
+    parser.add_argument(
+        "--script", action="store_true", help="play the scenario's JOG script, no keyboard"
+    )
+    parser.add_argument("--no-viewer", action="store_true", help="headless: no browser view")
+    parser.add_argument("--open", action="store_true", help="open the browser view's page")
+    parser.add_argument(
+        "--out", type=Path, metavar="DIR", help="write trajectory.csv, summary.txt, plots"
+    )
+    parser.add_argument(
+        "--html", type=Path, metavar="FILE", help="write an offline HTML animation of the run"
+    )
+    parser.add_argument(
+        "--key-delay",
+        type=_seconds,
+        default=kb.KEY_DELAY,
+        metavar="S",
+        help=f"hold a fresh key press this long [s] (> terminal repeat delay; {kb.KEY_DELAY})",
+    )
+    parser.add_argument(
+        "--key-timeout",
+        type=_seconds,
+        default=kb.KEY_TIMEOUT,
+        metavar="S",
+        help=f"a key counts as released after this long without a repeat [s] ({kb.KEY_TIMEOUT})",
+    )
+    args = parser.parse_args(argv)
+    if args.key_timeout > args.key_delay:
+        parser.error(
+            f"--key-timeout {args.key_timeout} must not exceed --key-delay {args.key_delay}"
+        )
+    if args.out is not None and args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out {str(args.out)!r} exists and is not a folder")
+    html_folder = None if args.html is None else args.html.parent
+    if html_folder and not html_folder.is_dir() and html_folder.resolve() != _resolve(args.out):
+        parser.error(f"--html {str(args.html)!r}: folder {str(args.html.parent)!r} does not exist")
+    return args
+
+
+def _resolve(path: Path | None) -> Path | None:
+    return None if path is None else path.resolve()
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt  # SIGTERM, SIGHUP: end as Ctrl-C does, saving what was run
+
+
+def _resample(run: Run, fps: float) -> list:
+    """Configurations of ``run`` every 1/fps s (its rows may be unevenly spaced)."""
+    times = [run.times[0] + k / fps for k in range(int((run.times[-1] - run.times[0]) * fps) + 1)]
+    rows = [min(int(i), len(run.q) - 1) for i in run.times.searchsorted(times)]
+    return [run.q[i] for i in rows]
+
+
+def _report(run: Run, compare: Run | None, scenario, keyboard_run: bool) -> str:
+    if not keyboard_run:
+        text = f"scenario {scenario.name}: {scenario.duration:.1f} s, dt {scenario.dt} s"
+        if run.times[-1] < scenario.duration - 1e-9:
+            text += f" (interrupted at {run.times[-1]:.2f} s)"
+        return text + "\n" + format_summaries([summarize(r) for r in (run, compare) if r])
+    s = summarize(run)
+    return (
+        f"keyboard JOG on scenario {scenario.name}: {run.times[-1]:.1f} s, "
+        f"{len(run.times)} recorded instants\n"
+        f"min point clearance {s.min_point_clearance:+.4f} m, "
+        f"min link clearance {s.min_link_clearance:+.4f} m, "
+        f"max height error {s.max_height_error:.4f} m, "
+        f"{s.limited_steps} recorded instants with a limit active"
+    )
+
+
+def _save(args, run: Run, compare: Run | None, scenario, robot, viewer, text: str, label) -> None:
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        write_csv(run, args.out / "trajectory.csv")
+        (args.out / "summary.txt").write_text(text + "\n")
+        written = [args.out / "trajectory.csv", args.out / "summary.txt"]
+        if scenario.mode == "developed_view":
+            from robin_pin.plots import save_run_plots
+
+            controller = scenario.controller(robot)
+            written += save_run_plots(
+                run,
+                robot,
+                controller,
+                scenario.obstacles,
+                args.out,
+                compare=compare,
+                name=scenario.name,
+                label=label,
+            )
+        else:
+            print(f"no plots: they draw the developed view (mode {scenario.mode!r})")
+        print("wrote " + ", ".join(str(p) for p in written))
+    if args.html:
+        frames = _resample(run, HTML_FPS)
+        if viewer is not None:
+            viewer.save_html(args.html, frames, 1.0 / HTML_FPS)
+        else:
+            from robin_pin.viewer import save_animation_html
+
+            save_animation_html(
+                robot, frames, args.html, 1.0 / HTML_FPS, **_viewer_options(scenario)
+            )
+        print(f"wrote {args.html} ({len(frames)} frames)")
+
+
+def _viewer_options(scenario) -> dict:
+    return {
+        "pipe_radius": scenario.pipe_radius,
+        "obstacles": scenario.obstacles,
+        "h_star": scenario.controller_options.get("h_star", 0.08),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    if not args.script and not sys.stdin.isatty():
+        print(
+            "jog_demo: error: the keyboard JOG needs a terminal on stdin, and stdin is not "
+            "one.\nTo play the scenario's JOG script headless instead, run:\n"
+            "    python scripts/jog_demo.py --script --no-viewer",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        scenario = load_scenario(args.scenario)
+        robot = scenario.load_robot()
+        if scenario.variant != "full" and (args.html or not args.no_viewer):
+            raise RobinError(
+                f"{scenario.source}: the browser view and --html draw the full robot; this "
+                f"scenario is of variant {scenario.variant!r}: use --no-viewer, no --html"
+            )
+        session = None if args.script else kb.JogSession(scenario, robot)
+        player = kb.ScriptPlayer(scenario, robot) if args.script else None
+    except RobinError as error:
+        print(f"jog_demo: error: {error}", file=sys.stderr)
+        return 2
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), _interrupt)
+
+    viewer, compare, status = None, None, 0
+    try:
+        try:
+            if not args.no_viewer:
+                from robin_pin.viewer import RobinViewer
+
+                viewer = RobinViewer(robot, **_viewer_options(scenario), open_browser=args.open)
+            if player is not None:
+                if viewer is not None:
+                    if sys.stdin.isatty():
+                        input("open the page, then press Enter to play the script ")
+                    kb.play_live(player, viewer)
+                else:
+                    player.play()
+                compare = run_scenario(scenario, False, robot)
+            else:
+                keys = kb.Keyboard(key_delay=args.key_delay, key_timeout=args.key_timeout)
+                kb.run_keyboard(session, keys, viewer=viewer)
+        except KeyboardInterrupt:
+            status = 130
+            print("\ninterrupted: keeping what was run")
+            if viewer is not None:  # a terminal's Ctrl-C reached its server too
+                viewer.close()
+                viewer = None
+        except RobinError as error:
+            status = 1
+            print(f"\njog_demo: error: {error}; keeping what was run", file=sys.stderr)
+        run = player.run() if player is not None else session.run()
+        text = _report(run, compare, scenario, keyboard_run=player is None)
+        print(text)
+        label = None if player is not None else "keyboard JOG"
+        _save(args, run, compare, scenario, robot, viewer, text, label)
+        if viewer is not None and player is not None and not status and sys.stdin.isatty():
+            viewer.animate(_resample(run, HTML_FPS), 1.0 / HTML_FPS)
+            input(f"the run is loaded as an animation in {viewer.url}; press Enter to quit ")
+    except KeyboardInterrupt:
+        print("\ninterrupted", file=sys.stderr)
+        return 130
+    finally:
+        if viewer is not None:
+            viewer.close()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
