@@ -21,8 +21,10 @@ Cases (``--list``):
   makes), the six frame Jacobians, the controller's own ``_task_frames``, ``_point_data``,
   the task's ``measure`` and ``jacobian`` (developed view, eq. 19-21),
   ``objective_function.gradient`` (eq. 24-29) and ``_solve`` (damped inverse, null space,
-  limits). A private seam that is missing is replaced by the equivalent library call and
-  the table says so. ``other`` = step - the sum of the parts (checks, errors, JogStep);
+  limits), and ``_correct`` where the controller has a Newton corrector. A private seam
+  that is missing is replaced by the equivalent library call and the table says so.
+  ``other`` = step - the sum of the parts (checks, errors, JogStep): an upper bound, since
+  a part timed alone runs on warm caches, faster than inside the step;
 - ``baseline.matlab``: the report's method in plain numpy (``matlab_style.py``);
 - ``baseline.pink``: ``configuration.update`` + ``FrameTask.set_target`` + one
   ``pink.solve_ik`` (FrameTask on ``ee`` + PostureTask, model limits) on the same robot,
@@ -65,6 +67,7 @@ PARTS = (
     "dv_jacobian",
     "objective_gradient",
     "solve",
+    "correct",
 )
 #: Parts whose sum, subtracted from the step, leaves ``other`` (frame_jacobians overlaps
 #: task_frames + point_data and is not counted).
@@ -113,6 +116,7 @@ def measure(fn, count: int, budget: float, quick: bool) -> dict:
     deciles = statistics.quantiles(samples, n=10, method="inclusive")
     return {
         "median_us": statistics.median(samples),
+        "min_us": min(samples),
         "p10_us": deciles[0],
         "p25_us": quartiles[0],
         "p75_us": quartiles[2],
@@ -203,6 +207,7 @@ def step_case(controller, inputs, dt, budget, quick, info):
         flags["position_limited"] += bool(s.limited_joints)
         flags["damped"] += s.damping > 0.0
     info["flags"] = {k: int(v) for k, v in flags.items()}
+    info["corrector"] = getattr(controller, "corrector", None)
     info["nq"] = controller.model.nq
     info["obstacles"] = len(controller.objective_function.obstacles)
     info["points"] = len(controller.points)
@@ -323,6 +328,29 @@ def part_case(name, controller, inputs, dt, budget, quick, info):
                 gram = J @ J.T
                 np.linalg.eigvalsh(gram)
                 J.T @ np.linalg.solve(gram, xdot) + g - J.T @ np.linalg.solve(gram, J @ g)
+
+    elif name == "correct":
+        if not hasattr(controller, "_correct"):
+            return {"skipped": "this JogController has no Newton corrector (_correct)"}
+        if not getattr(controller, "corrector", False):
+            return {"skipped": "the corrector is off in this controller"}
+        info["seam"] = "JogController._correct (private): FK pass + Newton corrections"
+        prepared = []
+        for k, (q, xdot) in enumerate(inputs):
+            qdot, _, damping, limited, *_ = controller._solve(
+                q, jacobians[k], xdot, gradients[k], dt
+            )
+            q_next = np.clip(q + qdot * dt, controller.lower, controller.upper)
+            states = [task.measure([placements[k]], None)]
+            fixed = limited | controller._locked
+            prepared.append((q, q_next, jacobians[k], qdot * dt, states, fixed, damping, dt))
+        try:
+            controller._correct(*prepared[0])
+        except TypeError as error:  # its private signature changed
+            return {"skipped": f"JogController._correct not callable as expected: {error}"}
+
+        def fn(i):
+            controller._correct(*prepared[i])
 
     else:
         raise SystemExit(f"unknown part {name!r}")
@@ -515,7 +543,10 @@ def _median(results: dict, name: str) -> float | None:
 def summarize(results: dict) -> dict:
     summary: dict = {}
     step = _median(results, "step")
-    parts = [_median(results, f"part.{p}") for p in STEP_PARTS]
+    parts = []
+    for p in STEP_PARTS:  # a part this controller lacks (skipped) costs nothing
+        r = results.get(f"part.{p}", {})
+        parts.append(0.0 if "skipped" in r else r.get("median_us"))
     if step is not None and all(p is not None for p in parts):
         summary["other_us"] = step - sum(parts)
     for base in ("matlab", "pink"):
@@ -544,15 +575,23 @@ def table(results: dict, summary: dict) -> str:
     refs = {"step": step, "matlab": _median(results, "baseline.matlab")}
     refs["pink"] = _median(results, "baseline.pink")
     head = (
-        f"{'case':<22}{'median us':>10}{'IQR us':>16}{'p10-p90 us':>18}"
+        f"{'case':<22}{'median us':>10}{'IQR us':>16}{'p10-p90 us':>18}{'min':>8}"
         f"{'/step':>8}{'/matlab':>9}{'/pink':>8}  notes"
     )
     lines = [head, "-" * len(head)]
     rows = list(results.items())
     if "other_us" in summary:
+        last_part = max(i for i, (name, _) in enumerate(rows) if name.startswith("part."))
         rows.insert(
-            1 + len(PARTS) if "step" in results else len(rows),
-            ("part.other", {"median_us": summary["other_us"], "seam": "step - sum of parts"}),
+            last_part + 1,
+            (
+                "part.other",
+                {
+                    "median_us": summary["other_us"],
+                    "seam": "step - sum of the parts timed alone (alone they run on warm "
+                    "caches, faster than inside the step: an upper bound of the overhead)",
+                },
+            ),
         )
     for name, r in rows:
         if "median_us" not in r:
@@ -561,10 +600,13 @@ def table(results: dict, summary: dict) -> str:
         m = r["median_us"]
         iqr = f"{_fmt(r['p25_us'])}-{_fmt(r['p75_us'])}" if "p25_us" in r else "-"
         p1090 = f"{_fmt(r['p10_us'])}-{_fmt(r['p90_us'])}" if "p10_us" in r else "-"
+        low = _fmt(r.get("min_us"))
         ratios = [_fmt(m / v, 3) if v else "-" for v in refs.values()]
         notes = []
         if "nq" in r and not name.startswith("part."):
             notes.append(f"{r['nq']} DoF")
+        if r.get("corrector"):
+            notes.append("corrector on")
         if "obstacles" in r:
             notes.append(f"{r['obstacles']} obst, {r.get('active_pairs', 0):.1f} active pairs")
         hit = [f"{k} {v}/{r['inputs']}" for k, v in r.get("flags", {}).items() if v]
@@ -573,7 +615,7 @@ def table(results: dict, summary: dict) -> str:
         if "seam" in r:
             notes.append(r["seam"])
         lines.append(
-            f"{name:<22}{_fmt(m):>10}{iqr:>16}{p1090:>18}"
+            f"{name:<22}{_fmt(m):>10}{iqr:>16}{p1090:>18}{low:>8}"
             f"{ratios[0]:>8}{ratios[1]:>9}{ratios[2]:>8}  {'; '.join(notes)}"
         )
     lines.append("")

@@ -6,6 +6,7 @@ Speed is never asserted here: ``benchmarks/bench.py`` measures it.
 from __future__ import annotations
 
 import importlib.util
+import inspect
 import json
 import subprocess
 import sys
@@ -28,6 +29,15 @@ def _matlab_style():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def eq11_options() -> dict:
+    """Controller options that leave the step as eq. (11) alone: no error feedback and, where
+    the controller has one, no Newton corrector after the step (the baseline has neither)."""
+    options = {"feedback_gain": 0.0}
+    if "corrector" in inspect.signature(JogController).parameters:
+        options["corrector"] = False
+    return options
 
 
 def obstacles_on_the_arm(robot, q):
@@ -57,7 +67,7 @@ def test_matlab_style_baseline_gives_the_controller_qdot(cells, rng):
         except robin_pin.SingularityError:
             continue
         controller = JogController(
-            robot, RADIUS, obstacles, 0.08, feedback_gain=0.0, null_space_gain=0.7, **OPTIONS
+            robot, RADIUS, obstacles, 0.08, null_space_gain=0.7, **OPTIONS, **eq11_options()
         )
         baseline = matlab_style.MatlabStyleJog(
             params, obstacles, 0.08, cells=cells, null_space_gain=0.7, **OPTIONS
