@@ -17,6 +17,7 @@ view's server and restores the terminal.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import signal
 import sys
@@ -87,6 +88,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
+def _say(*args, **kwargs) -> None:
+    """print, unless the terminal is gone (after SIGHUP): the files are written anyway."""
+    with contextlib.suppress(OSError):
+        print(*args, **kwargs, flush=True)
+
+
 def _resolve(path: Path | None) -> Path | None:
     return None if path is None else path.resolve()
 
@@ -102,10 +109,10 @@ def _resample(run: Run, fps: float) -> list:
     return [run.q[i] for i in rows]
 
 
-def _report(run: Run, compare: Run | None, scenario, keyboard_run: bool) -> str:
-    if not keyboard_run:
+def _report(run: Run, compare: Run | None, scenario, player) -> str:
+    if player is not None:
         text = f"scenario {scenario.name}: {scenario.duration:.1f} s, dt {scenario.dt} s"
-        if run.times[-1] < scenario.duration - 1e-9:
+        if not player.done:
             text += f" (interrupted at {run.times[-1]:.2f} s)"
         return text + "\n" + format_summaries([summarize(r) for r in (run, compare) if r])
     s = summarize(run)
@@ -140,8 +147,8 @@ def _save(args, run: Run, compare: Run | None, scenario, robot, viewer, text: st
                 label=label,
             )
         else:
-            print(f"no plots: they draw the developed view (mode {scenario.mode!r})")
-        print("wrote " + ", ".join(str(p) for p in written))
+            _say(f"no plots: they draw the developed view (mode {scenario.mode!r})")
+        _say("wrote " + ", ".join(str(p) for p in written))
     if args.html:
         frames = _resample(run, HTML_FPS)
         if viewer is not None:
@@ -152,7 +159,7 @@ def _save(args, run: Run, compare: Run | None, scenario, robot, viewer, text: st
             save_animation_html(
                 robot, frames, args.html, 1.0 / HTML_FPS, **_viewer_options(scenario)
             )
-        print(f"wrote {args.html} ({len(frames)} frames)")
+        _say(f"wrote {args.html} ({len(frames)} frames)")
 
 
 def _viewer_options(scenario) -> dict:
@@ -200,7 +207,8 @@ def main(argv: list[str] | None = None) -> int:
             if player is not None:
                 if viewer is not None:
                     if sys.stdin.isatty():
-                        input("open the page, then press Enter to play the script ")
+                        with contextlib.suppress(EOFError):
+                            input("open the page, then press Enter to play the script ")
                     kb.play_live(player, viewer)
                 else:
                     player.play()
@@ -210,23 +218,28 @@ def main(argv: list[str] | None = None) -> int:
                 kb.run_keyboard(session, keys, viewer=viewer)
         except KeyboardInterrupt:
             status = 130
-            print("\ninterrupted: keeping what was run")
+            _say("\ninterrupted: keeping what was run")
             if viewer is not None:  # a terminal's Ctrl-C reached its server too
                 viewer.close()
                 viewer = None
         except RobinError as error:
             status = 1
-            print(f"\njog_demo: error: {error}; keeping what was run", file=sys.stderr)
+            _say(f"\njog_demo: error: {error}; keeping what was run", file=sys.stderr)
         run = player.run() if player is not None else session.run()
-        text = _report(run, compare, scenario, keyboard_run=player is None)
-        print(text)
+        text = _report(run, compare, scenario, player)
+        _say(text)
         label = None if player is not None else "keyboard JOG"
-        _save(args, run, compare, scenario, robot, viewer, text, label)
+        try:  # the live viewer writes --html only if it worked to the end
+            _save(args, run, compare, scenario, robot, None if status else viewer, text, label)
+        except RobinError as error:
+            status = 1
+            _say(f"jog_demo: error while writing the results: {error}", file=sys.stderr)
         if viewer is not None and player is not None and not status and sys.stdin.isatty():
             viewer.animate(_resample(run, HTML_FPS), 1.0 / HTML_FPS)
-            input(f"the run is loaded as an animation in {viewer.url}; press Enter to quit ")
+            with contextlib.suppress(EOFError):
+                input(f"the run is loaded as an animation in {viewer.url}; press Enter to quit ")
     except KeyboardInterrupt:
-        print("\ninterrupted", file=sys.stderr)
+        _say("\ninterrupted", file=sys.stderr)
         return 130
     finally:
         if viewer is not None:

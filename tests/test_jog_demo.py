@@ -1,0 +1,484 @@
+"""The JOG demo: release detection and key maps without a terminal, the session's three
+controllers, and scripts/jog_demo.py itself through a pseudo-terminal (pexpect) and as a
+headless command."""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import importlib.util
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pexpect
+import pytest
+
+import robin_pin
+from robin_pin.keyboard import (
+    ACTIONS,
+    MODES,
+    SPEEDS,
+    JogSession,
+    Keyboard,
+    KeyDecoder,
+    ScriptPlayer,
+    parse_status,
+)
+from robin_pin.runs import run_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "scripts" / "jog_demo.py"
+
+SHORT_SCENARIO = """
+name = "short"
+[robot]
+variant = "full"
+pipe_radius = 0.203
+[controller]
+h_star = 0.08
+height_weights = 20.0
+obstacle_weights = 200.0
+[[obstacles]]
+l = -0.17
+z = 0.30
+radius = 0.05
+[[script]]
+duration = 0.2
+xdot = [0.025, 0.0, 0.0, 0.0]
+[[script]]
+duration = 0.2
+xdot = [0.0, 0.03, 0.0, 0.2]
+"""
+
+
+@pytest.fixture(scope="module")
+def seed():
+    scenario = robin_pin.load_scenario("seed")
+    return scenario, scenario.load_robot()
+
+
+@pytest.fixture(scope="module")
+def demo():
+    spec = importlib.util.spec_from_file_location("jog_demo", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+# --------------------------------------------------------------------------- no terminal
+
+
+def test_fresh_press_is_held_for_the_repeat_delay_then_released():
+    keys = Keyboard(key_delay=0.5, key_timeout=0.1)
+    assert keys.press("d", 10.0) == "jog"
+    speed = MODES["developed_view"].axes[0].speed
+    np.testing.assert_allclose(keys.command(10.49), [speed, 0, 0, 0])
+    assert keys.jogging(10.49) == "+l"
+    assert not keys.command(10.51).any()  # a tap: no repeat came
+    assert keys.jogging(10.51) == "-"
+
+
+def test_held_key_stops_key_timeout_after_its_last_repeat():
+    keys = Keyboard(key_delay=0.5, key_timeout=0.1)
+    t = 0.0
+    keys.press("w", t)
+    t = 0.4  # the terminal's repeat delay, then a repeat every 33 ms
+    while t < 2.0:
+        keys.press("w", t)
+        assert keys.command(t + 0.03)[1] > 0  # no stutter between repeats
+        t += 0.033
+    last = t - 0.033
+    assert keys.command(last + 0.099)[1] > 0
+    assert keys.command(last + 0.101)[1] == 0
+    assert keys.next_deadline() is None
+
+
+def test_a_repeat_arriving_late_restarts_as_a_fresh_press():
+    keys = Keyboard(key_delay=0.3, key_timeout=0.1)
+    keys.press("d", 0.0)
+    assert not keys.command(0.35).any()  # a repeat delay longer than key_delay: one pause
+    keys.press("d", 0.4)
+    assert keys.command(0.65).any()  # held again, for key_delay
+
+
+def test_several_keys_opposite_keys_cancel_and_space_stops():
+    keys = Keyboard()
+    keys.press("d", 0.0)
+    keys.press("w", 0.0)
+    assert keys.jogging(0.1) == "+l+z"
+    keys.press("a", 0.0)
+    assert keys.jogging(0.1) == "+z"
+    keys.press("right", 0.0)  # an arrow and its letter: the same direction, not twice
+    keys.press("left", 0.0)
+    assert keys.press(" ", 0.1) == "stop"
+    assert not keys.command(0.1).any()
+
+
+def test_speed_mode_and_actions():
+    keys = Keyboard()
+    assert keys.speed == 1.0
+    for _ in range(10):
+        keys.press("+", 0.0)
+    assert keys.speed == SPEEDS[-1]
+    for _ in range(10):
+        assert keys.press("-", 0.0) == "speed"
+    assert keys.speed == SPEEDS[0]
+    keys.press("d", 0.0)
+    assert keys.command(0.1)[0] == pytest.approx(MODES["developed_view"].axes[0].speed * SPEEDS[0])
+    assert keys.press("2", 0.0) == "mode"
+    assert keys.mode == "alternative" and keys.command(0.1).shape == (5,)
+    assert not keys.command(0.1).any()  # switching drops held keys
+    assert keys.press("m", 0.0) == "mode" and keys.mode == "conventional"
+    assert keys.command(0.1).shape == (6,)
+    assert keys.press("m", 0.0) == "mode" and keys.mode == "developed_view"
+    assert [keys.press(k, 0.0) for k in "xn0?"] == ["quit", "null_space", "reset", "help"]
+    assert keys.press("ctrl-d", 0.0) == "quit"
+    assert keys.press("Z", 0.0) is None
+
+
+def test_key_maps_are_unambiguous():
+    for mode in MODES.values():
+        keys = [k for axis in mode.axes for k in (*axis.plus, *axis.minus)]
+        assert len(keys) == len(set(keys)), mode.name
+        assert not set(keys) & set(ACTIONS), mode.name
+    assert [a.label for a in MODES["developed_view"].axes] == ["l", "z", "h", "alpha"]
+    assert len(MODES["alternative"].axes) == 5 and len(MODES["conventional"].axes) == 6
+
+
+def test_bad_keyboard_options():
+    with pytest.raises(robin_pin.ParameterError, match="key_timeout"):
+        Keyboard(key_delay=0.1, key_timeout=0.2)
+    with pytest.raises(robin_pin.ParameterError, match="'spin'"):
+        Keyboard("spin")
+    with pytest.raises(robin_pin.ParameterError, match="key_delay"):
+        Keyboard(key_delay=float("nan"))
+
+
+def test_key_decoder():
+    decoder = KeyDecoder()
+    assert decoder.feed(b"d\x1b[A\x1bOB\x1b[1;5C\x04 ") == [
+        "d",
+        "up",
+        "down",
+        "right",
+        "ctrl-d",
+        " ",
+    ]
+    assert decoder.feed(b"a\x1b[") == ["a"]  # a sequence split across reads
+    assert decoder.feed(b"D") == ["left"]
+    assert decoder.feed(b"\x1b[15~") == ["unknown"]
+    assert decoder.feed(b"\x1b") == []
+    assert decoder.flush() == ["esc"]
+
+
+def test_status_line_round_trip(seed):
+    scenario, robot = seed
+    session = JogSession(scenario, robot)
+    status = session.status(Keyboard(), 0.0)
+    fields = parse_status("junk " + status.line())
+    assert fields["mode"] == "dev" and fields["jog"] == "-" and fields["ns"] == "on"
+    assert fields["z"] == pytest.approx(status.coordinates[1], abs=1e-4)
+    assert fields["clr"] > 0
+    assert parse_status("nothing here") is None
+    assert len(status.line(40)) == 40
+
+
+def _coordinates(session: JogSession) -> np.ndarray:
+    return session.controller.task_coordinates(session.q[session._slice(session.mode)])
+
+
+def _displacement(session: JogSession, before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """The change of the commanded coordinates; for the alternative mode, whose state is
+    (O, x_6) in frame b, the displacement and the turn of x_6 in F_f (x, y, z, rot_x, rot_y)."""
+    if session.mode != "alternative":
+        return after - before
+    rt = session.controller.tasks[0].frame_rotation(before).T
+    turn = np.cross(before[3:], after[3:])
+    return np.concatenate([rt @ (after[:3] - before[:3]), (rt @ turn)[:2]])
+
+
+@pytest.mark.parametrize("mode", list(MODES))
+def test_every_axis_of_every_mode_moves_its_coordinate_the_right_way(seed, mode):
+    scenario, robot = seed
+    session = JogSession(scenario, robot)
+    axes = MODES[mode].axes
+    for i, axis in enumerate(axes):
+        for sign in (1.0, -1.0):
+            session.reset()
+            session.set_mode(mode)
+            before = _coordinates(session)
+            xdot = np.zeros(len(axes))
+            xdot[i] = sign * axis.speed
+            for _ in range(25):  # 0.1 s
+                session.step(xdot)
+            delta = _displacement(session, before, _coordinates(session))[i]
+            # the conventional part is nearly singular at home (sigma_min ~ 5e-4, damped), and
+            # the height of O3 hardly depends on q2 there (dh3/dq2 ~ 1 mm/rad): only its sign
+            least = 0.0 if (mode, axis.label) == ("conventional", "h3") else 0.1
+            assert sign * delta > least * axis.speed * 0.1, (mode, axis.label, sign, delta)
+            moving = session._slice(mode)
+            still = np.ones(len(session.q), dtype=bool)
+            still[moving] = False
+            if mode == "conventional":
+                still[6] = True  # q7 is locked
+            np.testing.assert_array_equal(session.q[still], session.start[still])
+
+
+def test_alternative_mode_jogs_the_tool_in_the_moving_frame(seed):
+    scenario, robot = seed
+    session = JogSession(scenario, robot)
+    session.set_mode("alternative")
+    task = session.controller.tasks[0]
+    q0 = session.q[7:].copy()
+    x0 = session.controller.task_coordinates(q0)
+    rotation = task.frame_rotation(x0)
+    for _ in range(25):
+        session.step(np.array([0.0, 0.0, 0.03, 0.0, 0.0]))  # along z_f = x_6
+    x1 = session.controller.task_coordinates(session.q[7:])
+    moved = rotation.T @ (x1[:3] - x0[:3])  # the tool's displacement in F_f
+    assert moved[2] > 0.5 * 0.03 * 0.1 and abs(moved[2]) > 3 * np.abs(moved[:2]).max()
+    np.testing.assert_array_equal(session.q[:7], session.start[:7])
+
+
+def test_session_records_and_modes_share_one_pose(seed):
+    scenario, robot = seed
+    session = JogSession(scenario, robot)
+    for mode, xdot in (
+        ("conventional", [0.05, 0, 0, 0, 0, 0]),
+        ("alternative", [0.03, 0, 0, 0, 0]),
+    ):
+        session.set_mode(mode)
+        for _ in range(10):
+            session.step(np.array(xdot, dtype=float))
+    assert not np.array_equal(session.q[:7], session.start[:7])
+    assert not np.array_equal(session.q[7:], session.start[7:])
+    run = session.run()
+    assert run.q.shape == (21, robot.model.nq) and np.all(np.diff(run.times) > 0)
+    np.testing.assert_array_equal(run.q[-1], session.q)
+    assert np.isnan(run.commanded).all() and np.isfinite(run.point_clearance).all()
+    session.null_space = False
+    session.set_mode("developed_view")
+    assert not session.controller.optimize
+    with pytest.raises(robin_pin.ScenarioError, match="variant"):
+        JogSession(dataclasses.replace(scenario, variant="conventional"))
+
+
+def test_script_player_gives_run_scenario(tmp_path):
+    path = tmp_path / "short.toml"
+    path.write_text(SHORT_SCENARIO)
+    scenario = robin_pin.load_scenario(path)
+    robot = scenario.load_robot()
+    player = ScriptPlayer(scenario, robot)
+    for _ in range(10):
+        player.step()
+    partial = player.run()  # what an interrupted script leaves
+    assert len(partial.times) == 11 and partial.times[-1] == pytest.approx(10 * scenario.dt)
+    played, expected = player.play(), run_scenario(scenario, True, robot)
+    for name in ("times", "q", "x", "commanded", "point_clearance", "link_clearance"):
+        np.testing.assert_allclose(getattr(played, name), getattr(expected, name), err_msg=name)
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def test_bad_flags_exit_non_zero_naming_the_value(demo, capsys, tmp_path):
+    for argv, text in (
+        (["--key-timeout", "abc"], "'abc'"),
+        (["--key-delay", "-1"], "'-1'"),
+        (["--key-delay", "0.2", "--key-timeout", "0.3"], "0.3"),
+        (["--bogus"], "--bogus"),
+        (["--html", str(tmp_path / "nowhere" / "a.html")], "nowhere"),
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            demo.main(argv)
+        assert exit_info.value.code == 2, argv
+        assert text in capsys.readouterr().err, argv
+    file = tmp_path / "file"
+    file.write_text("")
+    with pytest.raises(SystemExit):
+        demo.main(["--script", "--out", str(file)])
+    assert str(file) in capsys.readouterr().err
+    assert demo.main(["--script", "--no-viewer", "--scenario", "no_such_scenario"]) == 2
+    assert "no_such_scenario" in capsys.readouterr().err
+
+
+def test_keyboard_mode_without_a_terminal_says_what_to_run():
+    result = subprocess.run(
+        [sys.executable, str(SCRIPT), "--no-viewer"],
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode != 0
+    assert "terminal" in result.stderr and "--script --no-viewer" in result.stderr
+
+
+def test_headless_script_writes_the_csv_and_the_plots(tmp_path):
+    # the seed scenario with its script four times faster: the same command, a quarter
+    # of the time (the full seed takes about 10 s here)
+    seed = (ROOT / "robin_pin" / "scenarios" / "seed.toml").read_text()
+    fast = re.sub(r"duration = ([\d.]+)", lambda m: f"duration = {float(m[1]) / 4}", seed)
+    (tmp_path / "seed.toml").write_text(fast)
+    out = tmp_path / "out"
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(SCRIPT),
+            "--no-viewer",
+            "--script",
+            "--out",
+            "out",
+            "--scenario",
+            "seed.toml",
+        ],
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "null-space on" in result.stdout and "null-space off" in result.stdout
+    with open(out / "trajectory.csv") as handle:
+        rows = list(csv.reader(handle))
+    scenario = robin_pin.load_scenario(tmp_path / "seed.toml")
+    steps = sum(round(segment.duration / scenario.dt) for segment in scenario.script)
+    assert rows[0][:2] == ["time", "joint_1"] and len(rows) == 1 + steps + 1
+    assert float(rows[-1][0]) == pytest.approx(steps * scenario.dt)
+    for name in ("developed_view", "terms"):
+        assert (out / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert b"<svg" in (out / f"{name}.svg").read_bytes()[:1000]
+    assert "min link clearance" in (out / "summary.txt").read_text()
+
+
+# --------------------------------------------------------------------------- pseudo-terminal
+
+
+class Terminal:
+    """scripts/jog_demo.py in a pseudo-terminal, wide enough for the whole status line."""
+
+    def __init__(self, *args: str) -> None:
+        self.child = pexpect.spawn(
+            sys.executable,
+            [str(SCRIPT), "--no-viewer", *args],
+            dimensions=(24, 200),
+            encoding="utf-8",
+            timeout=30,
+            cwd=str(ROOT),
+        )
+        self.child.delaybeforesend = None  # key repeats at the pace the test sets
+        self.text = ""
+        self.child.expect(r"\[dev\] l=")
+        self.text = self.child.before + self.child.after + self.child.buffer
+
+    def read(self, seconds: float) -> str:
+        end = time.monotonic() + seconds
+        new = ""
+        while time.monotonic() < end:
+            with contextlib.suppress(pexpect.TIMEOUT):
+                new += self.child.read_nonblocking(65536, timeout=0.005)
+        self.text += new
+        return new
+
+    def status(self, settle: float = 0.15) -> dict:
+        """The first status line shown after ``settle`` s."""
+        self.read(settle)
+        new, deadline = "", time.monotonic() + 5.0
+        while (status := parse_status(new)) is None:
+            assert time.monotonic() < deadline, f"no status line: {self.text[-300:]!r}"
+            new += self.read(0.01)
+        return status
+
+    def hold(self, key: str, seconds: float, period: float = 0.03) -> float:
+        """Send ``key`` every ``period`` s, as a terminal's auto-repeat, for ``seconds``;
+        returns the time from the first to the last send."""
+        first = time.monotonic()
+        while True:
+            self.child.send(key)
+            last = time.monotonic()
+            if last >= first + seconds:
+                return last - first
+            self.read(period)
+
+    def wait_stopped(self, timeout: float = 1.0) -> float:
+        """Seconds until the status line shows no jogged axis."""
+        start = time.monotonic()
+        self.text = ""
+        while time.monotonic() - start < timeout:
+            self.read(0.002)
+            status = parse_status(self.text)
+            if status and status["jog"] == "-":
+                return time.monotonic() - start
+        raise AssertionError(f"still jogging after {timeout} s: {self.text[-300:]}")
+
+
+KEYS = (("d", "l", 1), ("a", "l", -1), ("w", "z", 1), ("s", "z", -1))
+KEYS += (("r", "h", 1), ("f", "h", -1), ("q", "alpha", 1), ("e", "alpha", -1))
+
+
+def test_keyboard_jog_moves_l_z_h_alpha_and_stops_on_release():
+    terminal = Terminal()
+    latencies = []
+    try:
+        later = terminal.status()
+        for key, moved, sign in KEYS:
+            before = later
+            assert before["jog"] == "-"
+            held = terminal.hold(key, 0.25)
+            latencies.append(terminal.wait_stopped())
+            stopped = terminal.status(0.0)
+            later = terminal.status(0.15)
+            speed = next(a.speed for a in MODES["developed_view"].axes if a.label == moved)
+            for name in ("l", "z", "h", "alpha"):
+                change = stopped[name] - before[name]
+                drift = later[name] - stopped[name]
+                if name == moved:
+                    # it moved while the key was held, and stopped key_timeout (0.1 s) after
+                    # the last repeat (+ 10 ms of control-loop period, + rounding)
+                    assert sign * change > 0.5 * speed * held, (key, name, change)
+                    assert sign * change < speed * (held + 0.1 + 0.01) + 2e-4, (key, change)
+                else:
+                    assert abs(change) < 0.002, (key, name, change)
+                assert abs(drift) < 0.001, (key, name, drift)  # stopped after the release
+        terminal.child.send("2")
+        terminal.read(0.2)
+        assert "5-DoF JOG" in terminal.text and terminal.status()["mode"] == "alt"
+        terminal.child.send("3")
+        assert terminal.status()["mode"] == "conv"
+        terminal.child.send("x")
+        terminal.child.expect(pexpect.EOF)
+        terminal.child.close()
+        assert terminal.child.exitstatus == 0
+    finally:
+        terminal.child.close(force=True)
+    # from the last key repeat sent to the status line without a jogged axis
+    assert max(latencies) < 0.1 + 0.1, latencies  # key_timeout plus scheduling slack
+    print(f"stop latency after the last repeat: {min(latencies):.3f} .. {max(latencies):.3f} s")
+
+
+def test_ctrl_c_saves_the_run_and_restores_the_terminal(tmp_path):
+    out = tmp_path / "out"
+    terminal = Terminal("--out", str(out))
+    try:
+        terminal.hold("d", 0.2)
+        terminal.wait_stopped()
+        terminal.child.sendintr()
+        terminal.child.expect(pexpect.EOF)
+        tail = terminal.child.before
+        terminal.child.close()
+    finally:
+        terminal.child.close(force=True)
+    assert terminal.child.exitstatus == 130
+    assert "\x1b[?25h" in tail and "interrupted" in tail  # cursor shown again
+    with open(out / "trajectory.csv") as handle:
+        rows = list(csv.reader(handle))
+    assert len(rows) > 10
+    l_column = rows[0].index("l")
+    assert float(rows[-1][l_column]) > float(rows[1][l_column]) + 0.005
+    assert (out / "developed_view.png").is_file() and (out / "terms.svg").is_file()
