@@ -217,6 +217,7 @@ class MeshcatServer:
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
+            start_new_session=True,  # a terminal's Ctrl-C is the parent's to handle
         )
         atexit.register(self.close)
         try:
