@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from robin_pin.exceptions import ParameterError, SingularityError
+from robin_pin.kinematics import cross
 
 #: Index of each developed-view coordinate in F = [l, z, h, alpha].
 COORDINATES: tuple[str, ...] = ("l", "z", "h", "alpha")
@@ -129,14 +130,63 @@ def jacobian(
 ) -> np.ndarray:
     """The developed-view Jacobian J_bar = dF/dX diag(I, -S(z)) J (eq. 21), shape ``(..., 4, n)``.
 
-    ``frame_jacobians``: ``(..., 6, n)`` in frame 0 (LOCAL_WORLD_ALIGNED); dz/dt = omega x z.
+    ``frame_jacobians``: ``(..., 6, n)`` in frame 0 (LOCAL_WORLD_ALIGNED). Since
+    dz/dt = omega x z, the axis row v of dF/dX acts on omega as v (omega x z) = (z x v) omega.
     """
-    dfdx = gradient(origins, axes, radius)
-    linear = frame_jacobians[..., :3, :]
-    angular = frame_jacobians[..., 3:, :]
-    # d z / dt = omega x z = -z x omega, written as a cross product of each column
-    axis_rate = -np.cross(axes[..., None, :], np.swapaxes(angular, -1, -2), axis=-1)
-    return dfdx[..., :3] @ linear + dfdx[..., 3:] @ np.swapaxes(axis_rate, -1, -2)
+    rows = gradient(origins, axes, radius)
+    rows[..., 3:] = cross(axes[..., None, :], rows[..., 3:])
+    return rows @ frame_jacobians
+
+
+def frame_terms(
+    origin: np.ndarray, axis: np.ndarray | None, radius: float, rows: bool = True
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """F and the rows M with J_bar = M @ J (eq. 19-21) of one frame, in scalar arithmetic.
+
+    With an ``axis`` (the frame's z axis): F = (l, z, h, alpha), shape (4,), and M, shape
+    (4, 6); with ``axis=None``: (l, z, h) and (3, 6) (no heading, so no radial-axis
+    singularity); ``rows=False`` skips M (None). ``J`` is the 6 x n frame Jacobian in frame 0
+    (LOCAL_WORLD_ALIGNED).
+    The same values as :func:`coordinates` and :func:`jacobian`, ~10x faster for one frame.
+    """
+    x, y, oz = float(origin[0]), float(origin[1]), float(origin[2])
+    rho2 = x * x + y * y
+    rho = math.sqrt(rho2)
+    if rho < SINGULAR_TOLERANCE:
+        raise SingularityError(
+            f"point {[x, y, oz]} lies on the pipe axis (rho = {rho:.3g} m): its developed "
+            "view is undefined"
+        )
+    f = [radius * math.atan2(y, x), oz, rho - radius]
+    if axis is None and not rows:
+        return np.array(f), None
+    l_row = [-radius * y / rho2, radius * x / rho2, 0.0, 0.0, 0.0, 0.0]
+    h_row = [x / rho, y / rho, 0.0, 0.0, 0.0, 0.0]
+    z_row = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    if axis is None:
+        return np.array(f), np.array([l_row, z_row, h_row])
+    zx, zy, s = float(axis[0]), float(axis[1]), float(axis[2])
+    c = (-y * zx + x * zy) / rho
+    norm2 = s * s + c * c
+    if norm2 < SINGULAR_TOLERANCE**2:
+        raise SingularityError(
+            f"axis {[zx, zy, s]} is radial: its heading alpha on the pipe surface is undefined"
+        )
+    f.append(math.atan2(s, c))
+    if not rows:
+        return np.array(f), None
+    k = -s / norm2
+    along = (x * zx + y * zy) / (rho2 * rho)
+    v0, v1, v2 = -k * y / rho, k * x / rho, c / norm2  # d alpha / d z
+    alpha_row = [
+        k * y * along,
+        -k * x * along,
+        0.0,
+        zy * v2 - s * v1,  # (z x v): the row acting on omega
+        s * v0 - zx * v2,
+        zx * v1 - zy * v0,
+    ]
+    return np.array(f), np.array([l_row, z_row, h_row, alpha_row])
 
 
 def developed_view(
@@ -148,7 +198,7 @@ def developed_view(
     Raises SingularityError on the pipe axis or for a radial z axis.
     """
     radius = check_radius(radius)
-    f = coordinates(placement.translation, placement.rotation[:, 2], radius)
+    f, _ = frame_terms(placement.translation, placement.rotation[:, 2], radius, rows=False)
     if previous_l is not None:
         f[0] = unwrap_l(f[0], previous_l, radius)
     return f

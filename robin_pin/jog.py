@@ -175,8 +175,10 @@ class JogController:
             self._locked[model.joints[model.getJointId(name)].idx_v] = True
         self._frames = tuple(dict.fromkeys(f for task in self.tasks for f in task.frames))
         self._frame_ids = [frame_id(model, name) for name in self._frames]
+        self._task_index = [tuple(self._frames.index(f) for f in t.frames) for t in self.tasks]
         self.labels = tuple(label for task in self.tasks for label in task.labels)
         self.dim = len(self.labels)
+        self._bounds = np.cumsum([len(task.labels) for task in self.tasks])[:-1]
         self.lower = model.lowerPositionLimit.copy()
         self.upper = model.upperPositionLimit.copy()
         self.velocity_limit = model.velocityLimit.copy()
@@ -197,68 +199,74 @@ class JogController:
     # -- kinematics ----------------------------------------------------------------------
     def _check_q(self, q: object) -> np.ndarray:
         q = check_vector(q, self.model.nq, "q")
-        outside = np.flatnonzero(
-            (q < self.lower - LIMIT_TOLERANCE) | (q > self.upper + LIMIT_TOLERANCE)
-        )
-        if outside.size:
-            i = outside[0]
-            raise ConfigurationError(
-                f"q[{i}] = {float(q[i])!r} ({self.joint_names[i]}) is outside its limits "
-                f"[{float(self.lower[i])!r}, {float(self.upper[i])!r}]"
+        below, above = q < self.lower, q > self.upper
+        if below.any() or above.any():
+            outside = np.flatnonzero(
+                (q < self.lower - LIMIT_TOLERANCE) | (q > self.upper + LIMIT_TOLERANCE)
             )
-        return np.clip(q, self.lower, self.upper)
+            if outside.size:
+                i = outside[0]
+                raise ConfigurationError(
+                    f"q[{i}] = {float(q[i])!r} ({self.joint_names[i]}) is outside its limits "
+                    f"[{float(self.lower[i])!r}, {float(self.upper[i])!r}]"
+                )
+            q = np.minimum(np.maximum(q, self.lower), self.upper)  # within LIMIT_TOLERANCE
+        return q
 
     def _kinematics(self, q: np.ndarray) -> None:
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
 
-    def _task_frames(self) -> dict[str, tuple[pin.SE3, np.ndarray]]:
-        return {
-            name: (
-                self.data.oMf[i],
-                pin.getFrameJacobian(self.model, self.data, i, LWA),
-            )
-            for name, i in zip(self._frames, self._frame_ids, strict=True)
-        }
+    def _task_frames(self, jacobians: bool = True) -> tuple[list, list]:
+        """Placements (and LWA frame Jacobians) of the task frames, in :attr:`_frames` order."""
+        model, data = self.model, self.data
+        placements = [data.oMf[i] for i in self._frame_ids]
+        if not jacobians:
+            return placements, []
+        return placements, [pin.getFrameJacobian(model, data, i, LWA) for i in self._frame_ids]
 
     def _point_data(self) -> tuple[np.ndarray, np.ndarray]:
-        origins = np.array([self.data.oMf[i].translation for i in self._point_ids])
+        model, data = self.model, self.data
+        origins = np.array([data.oMf[i].translation for i in self._point_ids])
         jacobians = np.array(
-            [pin.getFrameJacobian(self.model, self.data, i, LWA)[:3] for i in self._point_ids]
+            [pin.getFrameJacobian(model, data, i, LWA)[:3] for i in self._point_ids]
         )
-        return origins.reshape(-1, 3), jacobians.reshape(-1, 3, self.model.nv)
+        return origins.reshape(-1, 3), jacobians.reshape(-1, 3, model.nv)
 
-    def _measure(self, frames, previous) -> list[np.ndarray]:
+    def _measure(self, placements, previous) -> list[np.ndarray]:
         return [
-            task.measure([frames[f][0] for f in task.frames], prev)
-            for task, prev in zip(self.tasks, previous, strict=True)
+            task.measure([placements[k] for k in index], prev)
+            for task, index, prev in zip(self.tasks, self._task_index, previous, strict=True)
         ]
+
+    def _evaluate(self, previous) -> tuple[list[np.ndarray], np.ndarray]:
+        placements, jacobians = self._task_frames()
+        states, rows = [], []
+        for task, index, prev in zip(self.tasks, self._task_index, previous, strict=True):
+            state, jac = task.evaluate(
+                [placements[k] for k in index], [jacobians[k] for k in index], prev
+            )
+            states.append(state)
+            rows.append(jac)
+        return states, rows[0] if len(rows) == 1 else np.vstack(rows)
+
+    def _split(self, stacked: np.ndarray) -> list[np.ndarray]:
+        return [stacked] if len(self.tasks) == 1 else np.split(stacked, self._bounds)
 
     def task_coordinates(self, q: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:
         """The stacked task coordinates at ``q``, shape ``(dim,)``; l in (-pi R, pi R], or
         unwrapped to within pi R of ``previous`` (dim,) when given."""
-        self._kinematics(self._check_q(q))
+        pin.framesForwardKinematics(self.model, self.data, self._check_q(q))
         if previous is None:
             split = [None] * len(self.tasks)
         else:
-            bounds = np.cumsum([len(task.labels) for task in self.tasks])[:-1]
-            split = np.split(check_vector(previous, self.dim, "previous"), bounds)
-        return np.concatenate(self._measure(self._task_frames(), split))
+            split = self._split(check_vector(previous, self.dim, "previous"))
+        return np.concatenate(self._measure(self._task_frames(False)[0], split))
 
     def task_jacobian(self, q: np.ndarray) -> np.ndarray:
         """The stacked task Jacobian at ``q``, shape ``(dim, n)`` (eq. 21 for l, z, h, alpha)."""
         self._kinematics(self._check_q(q))
-        return self._jacobian(self._task_frames())
-
-    def _jacobian(self, frames) -> np.ndarray:
-        return np.vstack(
-            [
-                task.jacobian(
-                    [frames[f][0] for f in task.frames], [frames[f][1] for f in task.frames]
-                )
-                for task in self.tasks
-            ]
-        )
+        return self._evaluate([None] * len(self.tasks))[1]
 
     # -- objective -----------------------------------------------------------------------
     def objective_terms(self, q: np.ndarray) -> ObjectiveTerms:
@@ -280,13 +288,6 @@ class JogController:
         return self.objective_function.gradient(*self._point_data())
 
     # -- the step ------------------------------------------------------------------------
-    def _damping(self, gram: np.ndarray) -> tuple[float, float]:
-        sigma_min = math.sqrt(max(float(np.linalg.eigvalsh(gram)[0]), 0.0))
-        if sigma_min >= self.damping_threshold:
-            return sigma_min, 0.0
-        ratio = sigma_min / self.damping_threshold
-        return sigma_min, self.max_damping * math.sqrt(1.0 - ratio**2)
-
     def step(
         self, q: np.ndarray, xdot: np.ndarray, dt: float, target: np.ndarray | None = None
     ) -> JogStep:
@@ -304,85 +305,72 @@ class JogController:
         if self._last_q is None or not np.array_equal(q, self._last_q):
             self.reset()
         self._kinematics(q)
-        frames = self._task_frames()
-        states = self._measure(frames, self._previous)
+        states, jac = self._evaluate(self._previous)
         if target is not None:
-            bounds = np.cumsum([s.size for s in states])
-            target = check_vector(target, int(bounds[-1]), "target")
-            self._reference = np.split(target, bounds[:-1])
+            sizes = np.cumsum([state.size for state in states])
+            target = check_vector(target, int(sizes[-1]), "target")
+            self._reference = np.split(target, sizes[:-1])
         elif self._reference is None:
-            self._reference = [s.copy() for s in states]
-        jac = self._jacobian(frames)
+            self._reference = [state.copy() for state in states]
         # a coordinate released now is held where this step finds it (after its last jog)
-        jogged = (xdot != 0.0) | self._jogged
+        jogged = self._split((xdot != 0.0) | self._jogged)
         self._jogged = xdot != 0.0
-        errors, offset = [], 0
+        errors = []
         for i, task in enumerate(self.tasks):
-            size = len(task.labels)
             if target is None:
-                self._reference[i] = task.slide(
-                    self._reference[i], states[i], jogged[offset : offset + size]
-                )
+                self._reference[i] = task.slide(self._reference[i], states[i], jogged[i])
             errors.append(task.error(self._reference[i], states[i]))
-            offset += size
-        error = np.concatenate(errors)
+        error = errors[0] if len(errors) == 1 else np.concatenate(errors)
         degenerate = any(getattr(task, "degenerate", False) for task in self.tasks)
         command = xdot + self.feedback_gain * error
-        gradient = np.zeros(self.model.nv)
         if self.optimize and self.points and self.null_space_gain > 0.0:
             gradient = self.null_space_gain * self.objective_function.gradient(*self._point_data())
-        qdot, sigma_min, damping, limited, scale, null_scale = self._solve(
-            q, jac, command, gradient, dt
-        )
-        q_next = np.clip(q + qdot * dt, self.lower, self.upper)  # rounding guard only
+        else:
+            gradient = None
+        solution = self._solve(q, jac, command, gradient, dt)
+        qdot, limited = solution.qdot, solution.limited
+        q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)  # rounding guard
         if self.corrector:
-            fixed = limited | self._locked
-            q_next = self._correct(q, q_next, jac, qdot * dt, states, fixed, damping, dt)
+            q_next = self._correct(q, q_next, jac, qdot * dt, states, solution, dt)
             qdot = (q_next - q) / dt
         self._previous = states
         self._last_q = q_next.copy()
         return JogStep(
             q=q_next,
             qdot=qdot,
-            x=np.concatenate(states),
+            x=states[0].copy() if len(states) == 1 else np.concatenate(states),
             error=error,
-            sigma_min=sigma_min,
-            damping=damping,
-            velocity_scale=scale,
-            null_space_scale=null_scale,
-            limited_joints=tuple(self.joint_names[i] for i in np.flatnonzero(limited)),
+            sigma_min=solution.sigma_min,
+            damping=solution.damping,
+            velocity_scale=solution.scale,
+            null_space_scale=solution.beta,
+            limited_joints=tuple(self.joint_names[i] for i in np.flatnonzero(limited))
+            if limited.any()
+            else (),
             frame_degenerate=degenerate,
         )
 
-    def _correct(self, q, q_next, jac, dq, states, fixed, damping, dt) -> np.ndarray:
+    def _correct(self, q, q_next, jac, dq, states, solution: _Solution, dt) -> np.ndarray:
         """Newton corrections at ``q_next`` so that the task moves by ``jac @ dq`` (what the
         linear model promised): a null-space step then leaves the task still and a jogged
-        coordinate moves as commanded, up to O(|dq|^3) after one correction; a second one
-        is made while the last was larger than 1e-8 rad (three at most: the Jacobian at q
-        is reused, so each one gains a factor ~|dq|). A correction that would cross a
-        position or velocity limit is not applied."""
-        free = ~fixed
-        jf = jac[:, free]
-        gram = jf @ jf.T
-        gram[np.diag_indices_from(gram)] += damping**2
+        coordinate moves as commanded, up to O(|dq|^3) after one correction; another one is
+        made while the last was larger than 1e-8 rad (three at most: the Jacobian at q is
+        reused, so each one gains a factor ~|dq|). A correction that would cross a position
+        or velocity limit is not applied."""
+        model, data = self.model, self.data
+        free, jf, inverse = solution.free, jac[:, solution.free], solution.inverse
         goal = jac @ dq
         for _ in range(CORRECTOR_ITERATIONS):
-            pin.forwardKinematics(self.model, self.data, q_next)
-            placements = {
-                name: pin.updateFramePlacement(self.model, self.data, i)
-                for name, i in zip(self._frames, self._frame_ids, strict=True)
-            }
-            residual, offset = goal.copy(), 0
-            for task, state in zip(self.tasks, states, strict=True):
-                size = len(task.labels)
-                moved = task.measure([placements[f] for f in task.frames], state)
-                residual[offset : offset + size] += task.error(state, moved)
-                offset += size
+            pin.forwardKinematics(model, data, q_next)
+            placements = [pin.updateFramePlacement(model, data, i) for i in self._frame_ids]
+            moved = self._measure(placements, states)
+            residual = goal + np.concatenate(
+                [task.error(a, b) for task, a, b in zip(self.tasks, states, moved, strict=True)]
+            )
             corrected = q_next.copy()
-            corrected[free] += jf.T @ np.linalg.solve(gram, residual)
+            corrected[free] += jf.T @ (inverse @ residual)
             inside = np.all(corrected <= self.upper) and np.all(corrected >= self.lower)
-            slow = np.all(np.abs(corrected - q) <= self.velocity_limit * dt)
-            if not (inside and slow):
+            if not (inside and np.all(np.abs(corrected - q) <= self.velocity_limit * dt)):
                 return q_next
             small = np.max(np.abs(corrected - q_next)) <= 1e-8
             q_next = corrected
@@ -390,7 +378,21 @@ class JogController:
                 break
         return q_next
 
-    def _solve(self, q, jac, command, gradient, dt):
+    def _damped_inverse(self, jf: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """(J J^T + lambda^2 I)^-1, sigma_min and lambda for the free columns ``jf``: lambda =
+        max_damping sqrt(1 - (sigma_min / threshold)^2) below the threshold, else 0."""
+        values, vectors = np.linalg.eigh(jf @ jf.T)
+        sigma_min = math.sqrt(max(float(values[0]), 0.0))
+        damping = 0.0
+        if sigma_min < self.damping_threshold:
+            ratio = sigma_min / self.damping_threshold
+            damping = self.max_damping * math.sqrt(1.0 - ratio**2)
+        shifted = values + damping**2
+        if shifted[0] <= 0.0:  # exactly singular and no damping allowed: drop that direction
+            shifted = np.where(shifted > 0.0, shifted, np.inf)
+        return (vectors / shifted) @ vectors.T, sigma_min, damping
+
+    def _solve(self, q, jac, command, gradient, dt) -> _Solution:
         """Damped pseudo-inverse and null-space term, within the limits.
 
         The null-space motion is scaled first (beta), the task motion only when it alone
@@ -404,37 +406,49 @@ class JogController:
         vmax = self.velocity_limit * VELOCITY_HEADROOM
         for _ in range(n + 1):
             free = ~fixed
-            jf = jac[:, free]
-            gram = jf @ jf.T
-            sigma_min, damping = self._damping(gram)
-            gram[np.diag_indices_from(gram)] += damping**2
-            g = gradient[free]
+            jf = jac[:, free] if fixed.any() else jac
+            inverse, sigma_min, damping = self._damped_inverse(jf)
             task = np.zeros(n)
-            null = np.zeros(n)
-            task[free] = jf.T @ np.linalg.solve(gram, command - jac[:, fixed] @ qdot[fixed])
-            null[free] = g - jf.T @ np.linalg.solve(gram, jf @ g)
+            task[free] = jf.T @ (inverse @ (command - jac[:, fixed] @ qdot[fixed]))
             task[fixed] = qdot[fixed]
             scale = min(1.0, float(np.min(vmax / np.maximum(np.abs(task), 1e-300))))
             task *= scale
-            beta = _largest_share(task, null, vmax)
-            qdot = task + beta * null
+            beta = 0.0
+            qdot = task
+            if gradient is not None:
+                g = gradient[free]
+                null = np.zeros(n)
+                null[free] = g - jf.T @ (inverse @ (jf @ g))
+                beta = _largest_share(task, null, vmax)
+                qdot = task + beta * null
             q_next = q + qdot * dt
             over = free & ((q_next > self.upper) | (q_next < self.lower))
             if not over.any():
-                return qdot, sigma_min, damping, limited, scale, beta
+                break
             qdot[over] = (np.clip(q_next[over], self.lower[over], self.upper[over]) - q[over]) / dt
             fixed |= over
             limited |= over
-        return qdot, sigma_min, damping, limited, scale, beta
+        return _Solution(qdot, limited, free, inverse, sigma_min, damping, scale, beta)
+
+
+@dataclass
+class _Solution:
+    """What :meth:`JogController._solve` found (the inverse is reused by the corrector)."""
+
+    qdot: np.ndarray
+    limited: np.ndarray
+    free: np.ndarray
+    inverse: np.ndarray
+    sigma_min: float
+    damping: float
+    scale: float
+    beta: float
 
 
 def _largest_share(task: np.ndarray, null: np.ndarray, vmax: np.ndarray) -> float:
-    """The largest beta in [0, 1] with |task + beta null| <= vmax (task within vmax)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        bound = np.where(
-            null > 0, (vmax - task) / null, np.where(null < 0, (-vmax - task) / null, np.inf)
-        )
-    return float(np.clip(np.min(bound), 0.0, 1.0))
+    """The largest beta in [0, 1] with |task + beta null| <= vmax (|task| <= vmax)."""
+    room = vmax - task * np.sign(null)  # >= 0: the way left towards the sign of null
+    return float(min(1.0, np.min(room / np.maximum(np.abs(null), 1e-300))))
 
 
 def conventional_controller(

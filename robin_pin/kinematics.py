@@ -21,10 +21,23 @@ def check_vector(values: object, size: int, name: str = "q") -> np.ndarray:
     array = np.asarray(values, dtype=float)
     if array.shape != (size,):
         raise ConfigurationError(f"{name} must have shape ({size},), got shape {array.shape}")
-    bad = np.flatnonzero(~np.isfinite(array))
-    if bad.size:
-        raise ConfigurationError(f"{name}[{bad[0]}] = {float(array[bad[0]])!r} is not finite")
+    if not np.isfinite(array).all():
+        i = int(np.flatnonzero(~np.isfinite(array))[0])
+        raise ConfigurationError(f"{name}[{i}] = {float(array[i])!r} is not finite")
     return array
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis, broadcast (np.cross costs ~15 us a call under numpy 2)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return np.stack(
+        [
+            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
+        ],
+        axis=-1,
+    )
 
 
 def frame_id(model: pin.Model, name: str) -> int:

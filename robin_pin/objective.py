@@ -9,9 +9,12 @@ is
 - ``w3_j = sum_i 1/2 w_j k1_i (D_ij^2 - r_j^2)``, for links P_i P_{i+1}     (eq. 27)
   whose closest point to S_j lies on the segment (0 <= k <= 1) and inside
 
-``w = sum_j (w1_j + w3_j) + w2`` (eq. 30). With ``margin`` m > 0 the obstacle terms use
-r_j + m in place of r_j, so they start pushing m before contact; ``margin=0`` is the
-report's form exactly. Distances in l are taken the short way round the pipe.
+``w = sum_j (w1_j + w3_j) + w2`` (eq. 30). ``margin=0`` is the report's form exactly: a
+term is zero until the point is inside, and its gradient jumps there (the JOG chatters on
+the circle). With ``margin`` m > 0 a term starts m before contact, at d = r_m = r_j + m,
+and is C1 there: ``(d^2 - r_j^2)`` is replaced by ``-(r_m^2 - d^2)^2 / (r_m^2 - r_j^2)``,
+zero with zero slope at d = r_m and, at contact (d = r_j), equal to r_j^2 - r_m^2 with
+twice the slope of d^2 - r_m^2. Distances in l are taken the short way round the pipe.
 
 The gradients are derived by the chain rule from the value (the printed eq. 26 and the
 derivative of k are garbled): for a link, the closest point is a minimiser, so
@@ -26,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robin_pin.developed_view import check_radius, point_coordinates, point_gradient, wrap_l
+from robin_pin.developed_view import check_radius, point_coordinates
 from robin_pin.exceptions import ParameterError
 
 
@@ -102,7 +105,8 @@ class Objective:
     """w(q) of eq. (30) for ``P`` extremal points and circular obstacles.
 
     Parameters: pipe ``radius`` R [m], ``obstacles``, ``h_star`` h* [m], per-point weights
-    ``height_weights`` k2_i and ``obstacle_weights`` k1_i (link i uses k1_i), ``margin`` [m].
+    ``height_weights`` k2_i and ``obstacle_weights`` k1_i (link i uses k1_i), ``margin`` [m]
+    (0: the report's terms exactly; see the module docstring).
     """
 
     def __init__(
@@ -127,47 +131,72 @@ class Objective:
         self.obstacle_weights = _weights("obstacle_weights", obstacle_weights, n_points)
         self.margin = _finite("margin", margin, non_negative=True)
         self._centres = np.array([[o.l, o.z] for o in self.obstacles]).reshape(-1, 2)
-        self._radii = np.array([o.radius for o in self.obstacles])
-        self._w = np.array([o.weight for o in self.obstacles])
+        self._radii = np.array([[o.radius] for o in self.obstacles]).reshape(-1, 1)
+        self._w = np.array([[o.weight] for o in self.obstacles]).reshape(-1, 1)
+        self._r2 = self._radii**2
+        self._reach2 = (self._radii + self.margin) ** 2
+        self._span = self._reach2 - self._r2
 
-    def _geometry(self, origins: np.ndarray):
+    def _penalty(self, d2: np.ndarray, on: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """f(d^2) of one point/link and obstacle and df/d(d^2), zero where not ``on``."""
+        if self.margin == 0.0:  # the report's eq. (25), (27)
+            return np.where(on, d2 - self._r2, 0.0), on.astype(float)
+        gap = np.where(on, self._reach2 - d2, 0.0)
+        return -(gap**2) / self._span, 2.0 * gap / self._span
+
+    def _evaluate(self, origins: np.ndarray):
+        """Points (P, 3), terms and dw/d(l, z, h) (P, 3) at extremal-point origins (P, 3)."""
         points = point_coordinates(origins, self.radius)  # (P, 3)
-        # obstacle-relative developed-view positions, l the short way round: (m, P, 2)
-        rel = np.empty((len(self.obstacles), len(points), 2))
-        rel[..., 0] = wrap_l(points[None, :, 0] - self._centres[:, None, 0], self.radius)
-        rel[..., 1] = points[None, :, 1] - self._centres[:, None, 1]
-        # link i from point i to i+1, its end written next to its start (no seam jump)
-        seg = np.stack([wrap_l(np.diff(points[:, 0]), self.radius), np.diff(points[:, 1])], -1)
-        seg_len2 = np.sum(seg**2, axis=-1)  # (P-1,)
-        start = rel[:, :-1, :]  # (m, P-1, 2)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            k = -np.sum(start * seg, axis=-1) / seg_len2  # (m, P-1)
-        k = np.where(seg_len2 > 0, k, 0.0)
-        closest = start + np.clip(k, 0.0, 1.0)[..., None] * seg  # relative to S_j
-        return points, rel, seg, k, closest
+        l, z, h = points[:, 0], points[:, 1], points[:, 2]
+        dw = np.zeros_like(points)
+        dw[:, 2] = self.height_weights * (self.h_star - h)
+        w2 = -0.5 * float(dw[:, 2] @ (self.h_star - h))
+        if not self.obstacles:
+            empty = np.zeros((len(points), 0))
+            return points, w2, np.zeros(0), np.zeros(0), empty, empty[:-1], dw
+        period = 2.0 * math.pi * self.radius
+        half = 0.5 * period
+        # obstacle-relative positions (m, P), l the short way round the pipe
+        dl = (l - self._centres[:, :1] + half) % period - half
+        dz = z - self._centres[:, 1:]
+        d2 = dl * dl + dz * dz
+        f, fp = self._penalty(d2, d2 < self._reach2)
+        coef = self._w * fp * self.obstacle_weights  # (m, P)
+        w1 = 0.5 * self._w[:, 0] * (f @ self.obstacle_weights)
+        dw[:, 0] += (coef * dl).sum(axis=0)
+        dw[:, 1] += (coef * dz).sum(axis=0)
+        # link i from point i to i + 1, its end written next to its start (no seam jump)
+        sl = (l[1:] - l[:-1] + half) % period - half
+        sz = z[1:] - z[:-1]
+        seg2 = sl * sl + sz * sz
+        al, az = dl[:, :-1], dz[:, :-1]
+        k = -(al * sl + az * sz) / np.where(seg2 > 0.0, seg2, np.inf)  # (m, P - 1)
+        kc = np.minimum(np.maximum(k, 0.0), 1.0)
+        cl, cz = al + kc * sl, az + kc * sz  # closest point, relative to S_j
+        link_d2 = cl * cl + cz * cz
+        f3, fp3 = self._penalty(link_d2, (link_d2 < self._reach2) & (k >= 0.0) & (k <= 1.0))
+        lcoef = self._w * fp3 * self.obstacle_weights[:-1]
+        w3 = 0.5 * self._w[:, 0] * (f3 @ self.obstacle_weights[:-1])
+        start, end = lcoef - lcoef * kc, lcoef * kc
+        dw[:-1, 0] += (start * cl).sum(axis=0)
+        dw[:-1, 1] += (start * cz).sum(axis=0)
+        dw[1:, 0] += (end * cl).sum(axis=0)
+        dw[1:, 1] += (end * cz).sum(axis=0)
+        radii = self._radii
+        return points, w2, w1, w3, (np.sqrt(d2) - radii).T, (np.sqrt(link_d2) - radii).T, dw
 
     def terms(self, origins: np.ndarray) -> ObjectiveTerms:
         """The value and parts of w for points with ``origins`` (P, 3) in frame 0 [m]."""
-        points, rel, _, k, closest = self._geometry(origins)
-        heights = points[:, 2]
-        w2 = -0.5 * float(np.sum(self.height_weights * (heights - self.h_star) ** 2))
-        reach2 = (self._radii + self.margin)[:, None] ** 2
-        d2 = np.sum(rel**2, axis=-1)
-        on = d2 < reach2
-        w1 = 0.5 * self._w * np.sum(np.where(on, self.obstacle_weights * (d2 - reach2), 0.0), 1)
-        D2 = np.sum(closest**2, axis=-1)
-        link_on = (reach2 > D2) & (k >= 0.0) & (k <= 1.0)
-        link_terms = np.where(link_on, self.obstacle_weights[:-1] * (D2 - reach2), 0.0)
-        w3 = 0.5 * self._w * np.sum(link_terms, axis=1)
+        points, w2, w1, w3, point_clearance, link_clearance, _ = self._evaluate(origins)
         return ObjectiveTerms(
             value=float(w2 + w1.sum() + w3.sum()),
             w1=w1,
             w2=w2,
             w3=w3,
             points=points,
-            heights=heights,
-            point_clearance=(np.sqrt(d2) - self._radii[:, None]).T,
-            link_clearance=(np.sqrt(D2) - self._radii[:, None]).T,
+            heights=points[:, 2],
+            point_clearance=point_clearance,
+            link_clearance=link_clearance,
         )
 
     def value(self, origins: np.ndarray) -> float:
@@ -177,20 +206,14 @@ class Objective:
     def gradient(self, origins: np.ndarray, linear_jacobians: np.ndarray) -> np.ndarray:
         """dw/dq (n,) from origins (P, 3) and the linear parts (P, 3, n) of their frame
         Jacobians in frame 0 (eq. 24, 26, 28, 29)."""
-        points, rel, _, k, closest = self._geometry(origins)
-        point_jac = point_gradient(origins, self.radius) @ linear_jacobians  # (P, 3, n)
-        # dw/d(l, z, h) of each point, then one contraction with the point Jacobians
-        dw = np.zeros((len(points), 3))
-        dw[:, 2] = -self.height_weights * (points[:, 2] - self.h_star)
-        if self.obstacles:
-            reach2 = (self._radii + self.margin)[:, None] ** 2
-            on = np.sum(rel**2, axis=-1) < reach2
-            coef = np.where(on, self._w[:, None] * self.obstacle_weights, 0.0)  # (m, P)
-            dw[:, :2] += np.einsum("mp,mpc->pc", coef, rel)
-            D2 = np.sum(closest**2, axis=-1)
-            link_on = (reach2 > D2) & (k >= 0.0) & (k <= 1.0)
-            lcoef = np.where(link_on, self._w[:, None] * self.obstacle_weights[:-1], 0.0)
-            kc = np.clip(k, 0.0, 1.0)
-            dw[:-1, :2] += np.einsum("ml,mlc->lc", lcoef * (1.0 - kc), closest)
-            dw[1:, :2] += np.einsum("ml,mlc->lc", lcoef * kc, closest)
-        return np.einsum("pc,pcn->n", dw, point_jac)
+        evaluated = self._evaluate(origins)
+        points, dw = evaluated[0], evaluated[-1]
+        # chain rule through d(l, z, h)/dO of each point (eq. 29), then one product with J
+        x, y = origins[:, 0], origins[:, 1]
+        rho = points[:, 2] + self.radius
+        dl, dh = dw[:, 0] * self.radius / (rho * rho), dw[:, 2] / rho
+        cartesian = np.empty_like(dw)
+        cartesian[:, 0] = x * dh - y * dl
+        cartesian[:, 1] = y * dh + x * dl
+        cartesian[:, 2] = dw[:, 1]
+        return cartesian.reshape(-1) @ linear_jacobians.reshape(-1, linear_jacobians.shape[-1])

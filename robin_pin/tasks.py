@@ -1,8 +1,8 @@
 """Tasks of the JOG: chosen coordinates of chosen frames, stacked by the controller.
 
 A task reads the placements and frame Jacobians (6 x n, frame 0, LOCAL_WORLD_ALIGNED) of its
-``frames`` and gives its state, its Jacobian (``dim`` x n), the error of a held reference and
-how the reference follows the jogged coordinates.
+``frames`` and gives its state and Jacobian (``dim`` x n) (:meth:`Task.evaluate`), the error
+of a held reference and how the reference follows the jogged coordinates.
 """
 
 from __future__ import annotations
@@ -14,16 +14,9 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
-from robin_pin.developed_view import (
-    COORDINATES,
-    check_radius,
-    coordinates,
-    jacobian,
-    point_coordinates,
-    point_gradient,
-    unwrap_l,
-)
+from robin_pin.developed_view import COORDINATES, check_radius, frame_terms, unwrap_l
 from robin_pin.exceptions import ParameterError
+from robin_pin.kinematics import cross
 
 
 class Task(Protocol):
@@ -32,13 +25,17 @@ class Task(Protocol):
     frames: tuple[str, ...]
     labels: tuple[str, ...]
 
-    def measure(self, placements: Sequence[pin.SE3], previous: np.ndarray | None) -> np.ndarray:
-        """The task state from the placements of ``frames`` (continuous w.r.t. ``previous``)."""
+    def evaluate(
+        self,
+        placements: Sequence[pin.SE3],
+        jacobians: Sequence[np.ndarray],
+        previous: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The task state (continuous w.r.t. ``previous``) and d(task coordinates)/dq,
+        shape ``(dim, n)``, from the placements and frame Jacobians of ``frames``."""
 
-    def jacobian(
-        self, placements: Sequence[pin.SE3], jacobians: Sequence[np.ndarray]
-    ) -> np.ndarray:
-        """d(task coordinates)/dq, shape ``(dim, n)``."""
+    def measure(self, placements: Sequence[pin.SE3], previous: np.ndarray | None) -> np.ndarray:
+        """The task state alone."""
 
     def error(self, reference: np.ndarray, state: np.ndarray) -> np.ndarray:
         """reference - state in task coordinates, shape ``(dim,)``."""
@@ -71,24 +68,29 @@ class DevelopedViewTask:
         self._l = coords.index("l") if "l" in coords else None
         self._alpha = coords.index("alpha") if self._heading else None
 
+    def evaluate(
+        self,
+        placements: Sequence[pin.SE3],
+        jacobians: Sequence[np.ndarray],
+        previous: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        (m,), (jac,) = placements, jacobians
+        state, rows = self._terms(m, previous, True)
+        return state, rows @ jac
+
     def measure(self, placements: Sequence[pin.SE3], previous: np.ndarray | None) -> np.ndarray:
         (m,) = placements
-        if self._heading:
-            full = coordinates(m.translation, m.rotation[:, 2], self.radius)
-        else:
-            full = point_coordinates(m.translation, self.radius)
+        return self._terms(m, previous, False)[0]
+
+    def _terms(self, m: pin.SE3, previous: np.ndarray | None, with_rows: bool):
+        axis = m.rotation[:, 2] if self._heading else None
+        full, rows = frame_terms(m.translation, axis, self.radius, with_rows)
         state = full[self._rows]
+        if with_rows:
+            rows = rows[self._rows]
         if previous is not None and self._l is not None:
             state[self._l] = unwrap_l(state[self._l], previous[self._l], self.radius)
-        return state
-
-    def jacobian(
-        self, placements: Sequence[pin.SE3], jacobians: Sequence[np.ndarray]
-    ) -> np.ndarray:
-        (m,), (jac,) = placements, jacobians
-        if self._heading:
-            return jacobian(jac, m.translation, m.rotation[:, 2], self.radius)[self._rows]
-        return (point_gradient(m.translation, self.radius) @ jac[:3])[self._rows]
+        return state, rows
 
     def error(self, reference: np.ndarray, state: np.ndarray) -> np.ndarray:
         e = reference - state
@@ -106,15 +108,15 @@ def moving_frame(axis: np.ndarray) -> tuple[np.ndarray, bool]:
     x_f = x_6 x e_z normalised (the printed eq. 9 omits the normalisation). Where x_6 is
     (nearly) parallel to e_z it is undefined; then x_f = x_6 x e_x and the flag is True.
     """
-    x_f = np.cross(axis, (0.0, 0.0, 1.0))
+    x_f = cross(axis, (0.0, 0.0, 1.0))
     norm = np.linalg.norm(x_f)
     degenerate = norm < 1e-6
     if degenerate:
-        x_f = np.cross(axis, (1.0, 0.0, 0.0))
+        x_f = cross(axis, (1.0, 0.0, 0.0))
         norm = np.linalg.norm(x_f)
     x_f /= norm
-    y_f = np.cross(axis, x_f)
-    return np.column_stack([x_f, y_f, np.cross(x_f, y_f)]), bool(degenerate)
+    y_f = cross(axis, x_f)
+    return np.column_stack([x_f, y_f, cross(x_f, y_f)]), bool(degenerate)
 
 
 class MovingFrameTask:
@@ -143,16 +145,20 @@ class MovingFrameTask:
         rotation, self.degenerate = moving_frame(state[3:])
         return rotation
 
-    def jacobian(
-        self, placements: Sequence[pin.SE3], jacobians: Sequence[np.ndarray]
-    ) -> np.ndarray:
-        (m,), (jac,) = placements, jacobians
-        rt = self.frame_rotation(np.concatenate([m.translation, m.rotation[:, self.axis]])).T
-        return np.vstack([rt @ jac[:3], (rt @ jac[3:])[:2]])  # eq. (8), rows 1-5 (eq. 10)
+    def evaluate(
+        self,
+        placements: Sequence[pin.SE3],
+        jacobians: Sequence[np.ndarray],
+        previous: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        (jac,) = jacobians
+        state = self.measure(placements, previous)
+        rt = self.frame_rotation(state).T
+        return state, np.vstack([rt @ jac[:3], (rt @ jac[3:])[:2]])  # eq. (8), rows 1-5 (eq. 10)
 
     def error(self, reference: np.ndarray, state: np.ndarray) -> np.ndarray:
         rt = self.frame_rotation(state).T
-        turn = np.cross(state[3:], reference[3:])  # small rotation taking x_6 to its reference
+        turn = cross(state[3:], reference[3:])  # small rotation taking x_6 to its reference
         return np.concatenate([rt @ (reference[:3] - state[:3]), (rt @ turn)[:2]])
 
     def slide(self, reference: np.ndarray, state: np.ndarray, jogged: np.ndarray) -> np.ndarray:

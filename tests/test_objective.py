@@ -15,12 +15,18 @@ RADIUS = 0.203
 
 
 def objective_by_loops(points, obstacles, h_star, k1, k2, margin, radius):
-    """eq. (23), (25), (27), (30) written as the report's sums, one term at a time."""
+    """eq. (23), (25), (27), (30) written as the report's sums, one term at a time; with a
+    margin, the C1 form -(r_m^2 - d^2)^2 / (r_m^2 - r^2) documented in robin_pin.objective."""
     period = 2 * np.pi * radius
 
     def rel(p, s):
         dl = (p[0] - s[0] + period / 2) % period - period / 2
         return np.array([dl, p[1] - s[1]])
+
+    def penalty(d2, r):
+        if margin == 0:
+            return d2 - r**2
+        return -(((r + margin) ** 2 - d2) ** 2) / ((r + margin) ** 2 - r**2)
 
     w = -sum(0.5 * k2[i] * (points[i][2] - h_star) ** 2 for i in range(len(points)))
     for ob in obstacles:
@@ -28,14 +34,14 @@ def objective_by_loops(points, obstacles, h_star, k1, k2, margin, radius):
         for i, p in enumerate(points):
             d2 = rel(p, s) @ rel(p, s)
             if d2 - r2 < 0:
-                w += 0.5 * ob.weight * k1[i] * (d2 - r2)
+                w += 0.5 * ob.weight * k1[i] * penalty(d2, ob.radius)
         for i in range(len(points) - 1):
             a = rel(points[i], s)
             seg = rel(points[i + 1], s) - a
             k = -(a @ seg) / (seg @ seg)
             closest = a + k * seg
             if closest @ closest - r2 < 0 and 0 <= k <= 1:
-                w += 0.5 * ob.weight * k1[i] * (closest @ closest - r2)
+                w += 0.5 * ob.weight * k1[i] * penalty(closest @ closest, ob.radius)
     return w
 
 
@@ -106,7 +112,9 @@ def test_report_form_is_zero_outside_and_margin_pushes_before_contact():
     report = Objective(RADIUS, [obstacle], 0.08, n_points=1, margin=0.0)
     early = Objective(RADIUS, [obstacle], 0.08, n_points=1, margin=0.02)
     assert report.terms(origin).w1[0] == 0.0
-    assert early.terms(origin).w1[0] == pytest.approx(0.5 * (0.06**2 - 0.07**2))
+    assert early.terms(origin).w1[0] == pytest.approx(
+        -0.5 * (0.07**2 - 0.06**2) ** 2 / (0.07**2 - 0.05**2)
+    )
     assert report.terms(origin).point_clearance[0, 0] == pytest.approx(0.01)
 
 
