@@ -1,0 +1,494 @@
+"""Exact 3D clearance between the robot's collision geometry and the plant (coal via Pinocchio).
+
+The developed view models a branch-pipe inlet as a circle on the unrolled pipe surface. The
+3D truth behind it: the main pipe is a long solid cylinder of radius R along z_0 and every
+inlet a solid cylinder of radius r perpendicular to it, its axis radial at angle
+phi0 = l / R and axial position z, from the pipe axis out to ``R + height``::
+
+    env = Environment(pipe_radius=0.203, inlets=scenario.obstacles)
+    model = ClearanceModel(robot, env)
+    c = model.distances(q)
+    c.distance, c.link, c.obstacle, c.per_link["cell_7"]
+
+The robot's collision geometry (primitives from the xacro, geometry names ``<link>_<k>``)
+and the environment objects (``pipe``, ``inlet_0``, ``inlet_1`` ...) are put into one
+``pin.GeometryModel`` with a collision pair for every (robot geometry, environment object)
+that is not excluded; ``pin.computeDistances`` (coal, signed: negative = penetration depth)
+does the rest. By default the two links that sit on the pipe by design are excluded from
+the pipe (not from the inlets): ``dh_0`` (the fixed rail ring round the pipe) and
+``cell_1`` (the carriage running on it, whose box touches the pipe surface); a robot
+without the rail ring (the alternative part alone) has no default exclusions.
+
+Accuracy: coal's GJK/EPA tolerance (1e-6, its default) and its warm start from the previous
+call make a distance good to a few micrometres, and two calls at the same configuration
+may differ at that level. A pair whose result comes back non-finite or absurd (an EPA
+failure, seen with much tighter tolerances in deep penetration) is recomputed with
+``coal.distance`` from scratch.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import types
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from robin_pin.exceptions import ParameterError
+from robin_pin.kinematics import check_vector
+from robin_pin.objective import CircularObstacle
+
+#: Name of the main pipe among the environment objects.
+PIPE = "pipe"
+#: (link, environment object) pairs excluded by default: the rail ring and the carriage
+#: sit on the pipe by design. Links the robot does not have are skipped.
+DEFAULT_EXCLUDE: tuple[tuple[str, str], ...] = (("dh_0", PIPE), ("cell_1", PIPE))
+#: How far a branch stands out above the main pipe surface by default [m].
+DEFAULT_INLET_HEIGHT = 0.5
+#: Length of the main pipe cylinder by default [m], centred on z = 0.
+DEFAULT_PIPE_LENGTH = 20.0
+#: A coal distance at or beyond this [m] (or non-finite) is a failed query, recomputed.
+ABSURD_DISTANCE = 1e6
+
+
+def _real(name: str, value: object, *, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ParameterError(f"{name} must be a real number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ParameterError(f"{name} must be finite, got {value!r}")
+    if positive and value <= 0.0:
+        raise ParameterError(f"{name} must be > 0, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Inlet:
+    """A branch pipe perpendicular to the main pipe.
+
+    ``l``, ``z``: where its axis meets the main pipe surface in the developed view [m]
+    (phi0 = l / R); ``radius`` r [m] (r <= R); ``height`` [m]: how far it stands out above
+    the main pipe surface.
+    """
+
+    l: float
+    z: float
+    radius: float
+    height: float = DEFAULT_INLET_HEIGHT
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "l", _real("inlet l", self.l))
+        object.__setattr__(self, "z", _real("inlet z", self.z))
+        object.__setattr__(self, "radius", _real("inlet radius", self.radius, positive=True))
+        object.__setattr__(self, "height", _real("inlet height", self.height, positive=True))
+
+    @classmethod
+    def from_obstacle(
+        cls, obstacle: CircularObstacle, height: float = DEFAULT_INLET_HEIGHT
+    ) -> Inlet:
+        """The inlet that a developed-view circle stands for (same centre and radius)."""
+        return cls(obstacle.l, obstacle.z, obstacle.radius, height)
+
+
+@dataclass(frozen=True)
+class EnvironmentObject:
+    """One environment solid: ``name``, coal ``geometry`` and its ``placement`` in frame 0."""
+
+    name: str
+    geometry: coal.CollisionGeometry
+    placement: pin.SE3
+
+
+def inlet_placement(pipe_radius: float, inlet: Inlet) -> pin.SE3:
+    """Placement in frame 0 of the coal cylinder of ``inlet`` (its local z = the branch
+    axis e = (cos phi0, sin phi0, 0), centred half-way from the pipe axis to R + height)."""
+    phi = inlet.l / pipe_radius
+    axis = np.array([math.cos(phi), math.sin(phi), 0.0])
+    rotation = np.column_stack([[0.0, 0.0, 1.0], np.cross(axis, [0.0, 0.0, 1.0]), axis])
+    half = 0.5 * (pipe_radius + inlet.height)
+    return pin.SE3(rotation, half * axis + np.array([0.0, 0.0, inlet.z]))
+
+
+class Environment:
+    """The main pipe (radius ``pipe_radius`` [m], along z_0, ``pipe_length`` [m] centred on
+    z = 0) and the branch ``inlets`` (:class:`Inlet`, or :class:`CircularObstacle` taken as
+    an inlet of height ``inlet_height`` [m]).
+
+    Objects: ``pipe``, ``inlet_0``, ``inlet_1``, ... (:attr:`objects`).
+    """
+
+    def __init__(
+        self,
+        pipe_radius: float,
+        inlets: Iterable[Inlet | CircularObstacle] = (),
+        *,
+        pipe_length: float = DEFAULT_PIPE_LENGTH,
+        inlet_height: float = DEFAULT_INLET_HEIGHT,
+    ) -> None:
+        self.pipe_radius = _real("pipe_radius", pipe_radius, positive=True)
+        self.pipe_length = _real("pipe_length", pipe_length, positive=True)
+        inlet_height = _real("inlet_height", inlet_height, positive=True)
+        if isinstance(inlets, Inlet | CircularObstacle | str | bytes):
+            raise ParameterError(f"inlets must be a sequence of Inlet, got {inlets!r}")
+        converted = []
+        for i, inlet in enumerate(inlets):
+            if isinstance(inlet, CircularObstacle):
+                inlet = Inlet.from_obstacle(inlet, inlet_height)
+            if not isinstance(inlet, Inlet):
+                raise ParameterError(
+                    f"inlets[{i}] must be an Inlet or a CircularObstacle, got {inlet!r}"
+                )
+            if inlet.radius > self.pipe_radius:
+                raise ParameterError(
+                    f"inlets[{i}].radius = {inlet.radius!r} m exceeds the pipe radius "
+                    f"{self.pipe_radius!r} m: a perpendicular branch cannot be wider than the "
+                    "main pipe"
+                )
+            converted.append(inlet)
+        self.inlets: tuple[Inlet, ...] = tuple(converted)
+        pipe = EnvironmentObject(
+            PIPE, coal.Cylinder(self.pipe_radius, self.pipe_length), pin.SE3.Identity()
+        )
+        self.objects: tuple[EnvironmentObject, ...] = (
+            pipe,
+            *(
+                EnvironmentObject(
+                    f"inlet_{i}",
+                    coal.Cylinder(inlet.radius, self.pipe_radius + inlet.height),
+                    inlet_placement(self.pipe_radius, inlet),
+                )
+                for i, inlet in enumerate(self.inlets)
+            ),
+        )
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(o.name for o in self.objects)
+
+    @classmethod
+    def from_scenario(cls, scenario, **options: object) -> Environment:
+        """The environment of a :class:`robin_pin.Scenario`: its pipe and an inlet for each
+        obstacle circle (options: ``pipe_length``, ``inlet_height``)."""
+        return cls(scenario.pipe_radius, scenario.obstacles, **options)
+
+    def distances_to(self, geometry: coal.CollisionGeometry, placement: pin.SE3) -> np.ndarray:
+        """Signed distances [m] from any coal ``geometry`` at ``placement`` (frame 0) to
+        every object, shape ``(len(objects),)`` (coal directly, no robot needed)."""
+        request = coal.DistanceRequest()
+        out = np.empty(len(self.objects))
+        other = coal.Transform3s(placement.rotation, placement.translation)
+        for i, obj in enumerate(self.objects):
+            result = coal.DistanceResult()
+            pose = coal.Transform3s(obj.placement.rotation, obj.placement.translation)
+            out[i] = coal.distance(obj.geometry, pose, geometry, other, request, result)
+        return out
+
+    def __repr__(self) -> str:
+        return (
+            f"Environment(pipe_radius={self.pipe_radius!r}, inlets={list(self.inlets)!r}, "
+            f"pipe_length={self.pipe_length!r})"
+        )
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """The 3D clearance at one configuration.
+
+    ``distance``: smallest signed distance [m] between a robot geometry and an environment
+    object (negative: penetration depth); ``link``, ``geometry``, ``obstacle``: the closest
+    pair; ``robot_point``, ``obstacle_point`` (3,): its nearest points in frame 0 [m];
+    ``per_link``: link -> its smallest distance to any object; ``per_obstacle``: object ->
+    smallest distance from any link; ``per_pair``: (geometry, object) -> distance.
+    """
+
+    distance: float
+    link: str
+    geometry: str
+    obstacle: str
+    robot_point: np.ndarray
+    obstacle_point: np.ndarray
+    per_link: Mapping[str, float]
+    per_obstacle: Mapping[str, float]
+    per_pair: Mapping[tuple[str, str], float]
+
+    @property
+    def in_contact(self) -> bool:
+        """True when some link touches or penetrates an object (distance <= 0)."""
+        return self.distance <= 0.0
+
+    @property
+    def inlet_distance(self) -> float:
+        """Smallest distance [m] to any inlet (inf without inlets)."""
+        values = [d for name, d in self.per_obstacle.items() if name != PIPE]
+        return min(values) if values else math.inf
+
+    @property
+    def pipe_distance(self) -> float:
+        """Smallest distance [m] to the main pipe (inf if excluded for every link)."""
+        return self.per_obstacle.get(PIPE, math.inf)
+
+    def closest_to(self, obstacle: str) -> tuple[str, float]:
+        """(link, distance) of the link closest to ``obstacle``."""
+        if obstacle not in self.per_obstacle:
+            raise ParameterError(
+                f"no distances to {obstacle!r}; objects: {', '.join(self.per_obstacle)}"
+            )
+        pairs = [(d, g) for (g, o), d in self.per_pair.items() if o == obstacle]
+        distance, geometry = min(pairs)
+        return self._links[geometry], distance
+
+    # geometry -> link, set by ClearanceModel (not part of the value)
+    _links: Mapping[str, str] = field(default_factory=dict, repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class ClearanceTrace:
+    """3D clearances along a trajectory (T configurations).
+
+    ``distance`` (T,) smallest distance [m]; ``link``, ``obstacle`` (T,) of the closest pair;
+    ``per_obstacle`` (T, objects) smallest distance to each object, columns ``obstacles``;
+    ``per_link`` (T, links), columns ``links``.
+    """
+
+    distance: np.ndarray
+    link: tuple[str, ...]
+    obstacle: tuple[str, ...]
+    obstacles: tuple[str, ...]
+    per_obstacle: np.ndarray
+    links: tuple[str, ...]
+    per_link: np.ndarray
+
+    def to(self, *names: str) -> np.ndarray:
+        """(T,) smallest distance to the named objects [m]."""
+        unknown = [n for n in names if n not in self.obstacles]
+        if unknown or not names:
+            raise ParameterError(
+                f"unknown object(s) {unknown!r}; objects: {', '.join(self.obstacles)}"
+            )
+        return self.per_obstacle[:, [self.obstacles.index(n) for n in names]].min(axis=1)
+
+    @property
+    def inlet_distance(self) -> np.ndarray:
+        """(T,) smallest distance to any inlet [m] (inf without inlets)."""
+        inlets = [n for n in self.obstacles if n != PIPE]
+        if not inlets:
+            return np.full(len(self.distance), math.inf)
+        return self.to(*inlets)
+
+
+def _link_of(model: pin.Model, geometry: pin.GeometryObject) -> str:
+    return model.frames[geometry.parentFrame].name
+
+
+class ClearanceModel:
+    """Exact 3D distances between ``robot`` (a ``pin.RobotWrapper`` with a collision model)
+    and an :class:`Environment`.
+
+    ``exclude``: pairs that are not computed, each a link name (that link against every
+    object) or a ``(link, object)`` pair; ``None`` (default) is :data:`DEFAULT_EXCLUDE` for
+    the links the robot has. Link names are those of the collision geometries' parent frames.
+    """
+
+    def __init__(
+        self,
+        robot: pin.RobotWrapper,
+        environment: Environment,
+        exclude: Iterable[str | tuple[str, str]] | None = None,
+    ) -> None:
+        if not isinstance(robot, pin.RobotWrapper) or not isinstance(
+            getattr(robot, "collision_model", None), pin.GeometryModel
+        ):
+            raise ParameterError(
+                f"robot must be a pin.RobotWrapper with a collision model, got {robot!r}"
+            )
+        if not isinstance(environment, Environment):
+            raise ParameterError(f"environment must be an Environment, got {environment!r}")
+        self.model = robot.model
+        self.data = self.model.createData()
+        self.environment = environment
+        robot_geometry = robot.collision_model
+        if robot_geometry.ngeoms == 0:
+            raise ParameterError(f"robot {self.model.name!r} has no collision geometry")
+        links = {g.name: _link_of(self.model, g) for g in robot_geometry.geometryObjects}
+        self.links = tuple(dict.fromkeys(links.values()))
+        clash = sorted(set(links) & set(environment.names))
+        if clash:
+            raise ParameterError(f"robot geometry named like environment objects: {clash}")
+        excluded = self._exclusions(exclude)
+        self.excluded: frozenset[tuple[str, str]] = frozenset(excluded)
+
+        geometry = robot_geometry.copy()
+        geometry.removeAllCollisionPairs()
+        robot_ids = list(range(geometry.ngeoms))
+        env_ids = [
+            geometry.addGeometryObject(pin.GeometryObject(o.name, 0, 0, o.placement, o.geometry))
+            for o in environment.objects
+        ]
+        self.pairs: list[tuple[str, str]] = []
+        for i in robot_ids:
+            name = geometry.geometryObjects[i].name
+            for obj, j in zip(environment.objects, env_ids, strict=True):
+                if (links[name], obj.name) in excluded:
+                    continue
+                geometry.addCollisionPair(pin.CollisionPair(i, j))
+                self.pairs.append((name, obj.name))
+        if not self.pairs:
+            raise ParameterError("every (link, object) pair is excluded: nothing to compute")
+        self.geometry_model = geometry
+        self.geometry_data = geometry.createData()
+        self._geometry_links = types.MappingProxyType(links)
+        self._pair_links = [links[g] for g, _ in self.pairs]
+        self._pair_objects = [o for _, o in self.pairs]
+        self._link_index = {name: k for k, name in enumerate(self.links)}
+        self._object_index = {name: k for k, name in enumerate(environment.names)}
+
+    def _exclusions(self, exclude) -> set[tuple[str, str]]:
+        objects = self.environment.names
+        if exclude is None:  # the rail ring marks a robot on its rail round the pipe
+            return set(DEFAULT_EXCLUDE) if "dh_0" in self.links else set()
+        if isinstance(exclude, str):
+            raise ParameterError(
+                f"exclude must be a sequence of link names or (link, object) pairs, got "
+                f"{exclude!r} (did you mean [{exclude!r}]?)"
+            )
+        out: set[tuple[str, str]] = set()
+        for item in exclude:
+            if isinstance(item, str):
+                link, names = item, objects
+            elif (
+                isinstance(item, Sequence)
+                and len(item) == 2
+                and all(isinstance(x, str) for x in item)
+            ):
+                link, names = item[0], (item[1],)
+                if item[1] not in objects:
+                    raise ParameterError(
+                        f"exclude: unknown environment object {item[1]!r}; objects: "
+                        f"{', '.join(objects)}"
+                    )
+            else:
+                raise ParameterError(
+                    f"exclude items must be a link name or a (link, object) pair, got {item!r}"
+                )
+            if link not in self.links:
+                raise ParameterError(
+                    f"exclude: link {link!r} has no collision geometry; links: "
+                    f"{', '.join(self.links)}"
+                )
+            out.update((link, name) for name in names)
+        return out
+
+    def _compute(self, q: object) -> np.ndarray:
+        q = check_vector(q, self.model.nq, "q")
+        pin.computeDistances(self.model, self.data, self.geometry_model, self.geometry_data, q)
+        values = np.array([r.min_distance for r in self.geometry_data.distanceResults])
+        for k in np.flatnonzero(~(np.abs(values) < ABSURD_DISTANCE)):
+            values[k] = self._recompute(int(k))
+        return values
+
+    def _recompute(self, k: int) -> float:
+        """Pair k from scratch with coal (no warm start); -inf if it still fails while the
+        two solids collide (in contact, depth unknown)."""
+        pair = self.geometry_model.collisionPairs[k]
+        objects = self.geometry_model.geometryObjects
+        poses = [self.geometry_data.oMg[i] for i in (pair.first, pair.second)]
+        shapes = [objects[i].geometry for i in (pair.first, pair.second)]
+        transforms = [coal.Transform3s(m.rotation, m.translation) for m in poses]
+        result = coal.DistanceResult()
+        value = coal.distance(
+            shapes[0], transforms[0], shapes[1], transforms[1], coal.DistanceRequest(), result
+        )
+        if abs(value) < ABSURD_DISTANCE:
+            return float(value)
+        collision = coal.CollisionResult()
+        coal.collide(
+            shapes[0], transforms[0], shapes[1], transforms[1], coal.CollisionRequest(), collision
+        )
+        if collision.isCollision():
+            return -math.inf
+        unsigned = coal.DistanceRequest()
+        unsigned.enable_signed_distance = False
+        return float(
+            coal.distance(
+                shapes[0], transforms[0], shapes[1], transforms[1], unsigned, coal.DistanceResult()
+            )
+        )
+
+    def distances(self, q: object) -> Clearance:
+        """The 3D clearance at configuration ``q`` (n,) [rad]."""
+        values = self._compute(q)
+        best = int(np.argmin(values))
+        result = self.geometry_data.distanceResults[best]
+        per_link: dict[str, float] = {}
+        per_object: dict[str, float] = {}
+        for d, link, obj in zip(values, self._pair_links, self._pair_objects, strict=True):
+            per_link[link] = min(per_link.get(link, math.inf), float(d))
+            per_object[obj] = min(per_object.get(obj, math.inf), float(d))
+        geometry, obstacle = self.pairs[best]
+        # pair (robot geometry, object): point 1 on the robot, point 2 on the object
+        return Clearance(
+            distance=float(values[best]),
+            link=self._geometry_links[geometry],
+            geometry=geometry,
+            obstacle=obstacle,
+            robot_point=np.array(result.getNearestPoint1()),
+            obstacle_point=np.array(result.getNearestPoint2()),
+            per_link=types.MappingProxyType(per_link),
+            per_obstacle=types.MappingProxyType(per_object),
+            per_pair=types.MappingProxyType(
+                {pair: float(d) for pair, d in zip(self.pairs, values, strict=True)}
+            ),
+            _links=self._geometry_links,
+        )
+
+    def distance(self, q: object) -> float:
+        """The smallest 3D clearance [m] at ``q`` (the cheap call)."""
+        return float(self._compute(q).min())
+
+    def along(self, qs: object) -> ClearanceTrace:
+        """The clearances along configurations ``qs`` (T, n)."""
+        qs = np.asarray(qs, dtype=float)
+        if qs.ndim != 2 or qs.shape[1] != self.model.nq:
+            raise ParameterError(f"qs must have shape (T, {self.model.nq}), got {qs.shape}")
+        objects = self.environment.names
+        T = len(qs)
+        per_object = np.full((T, len(objects)), math.inf)
+        per_link = np.full((T, len(self.links)), math.inf)
+        link_cols = np.array([self._link_index[n] for n in self._pair_links])
+        obj_cols = np.array([self._object_index[n] for n in self._pair_objects])
+        best_link, best_obj = [], []
+        for t, q in enumerate(qs):
+            values = self._compute(q)
+            np.minimum.at(per_object[t], obj_cols, values)
+            np.minimum.at(per_link[t], link_cols, values)
+            best = int(np.argmin(values))
+            best_link.append(self._pair_links[best])
+            best_obj.append(self._pair_objects[best])
+        return ClearanceTrace(
+            distance=per_object.min(axis=1),
+            link=tuple(best_link),
+            obstacle=tuple(best_obj),
+            obstacles=objects,
+            per_obstacle=per_object,
+            links=self.links,
+            per_link=per_link,
+        )
+
+
+__all__ = [
+    "DEFAULT_EXCLUDE",
+    "DEFAULT_INLET_HEIGHT",
+    "DEFAULT_PIPE_LENGTH",
+    "PIPE",
+    "Clearance",
+    "ClearanceModel",
+    "ClearanceTrace",
+    "Environment",
+    "EnvironmentObject",
+    "Inlet",
+    "inlet_placement",
+]

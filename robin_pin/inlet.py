@@ -1,0 +1,368 @@
+"""The exact envelope of a branch-pipe inlet in the developed view, beside the report's circle.
+
+A branch of radius r perpendicular to a main pipe of radius R, its axis the half-line from
+(0, 0, z0) along e = (cos phi0, sin phi0, 0), phi0 = l0 / R. A point at height h above the
+main pipe surface, developed-view coordinates (l, z, h), rho = R + h, u = (l - l0) / R
+(wrapped to [-pi, pi)), has the squared distance from the branch axis half-line
+
+    s^2 = (z - z0)^2 + rho^2 S(u),   S(u) = sin^2 u  if cos u >= 0  else 1
+
+(for cos u < 0 the nearest point of the half-line is its start on the pipe axis). On the
+surface (h = 0) the envelope, where the branch meets the main pipe, is
+
+    g(l, z) = (z - z0)^2 + R^2 sin^2((l - l0) / R) - r^2 = 0,   g < 0 inside,
+
+the formula of the issue, cut to the front half cos u >= 0: the raw formula has a second,
+spurious zero set round l0 +- pi R (the other end of the axis line). S is C^1 (S = 1 and
+S' = 0 at cos u = 0), so g is a C^1 obstacle function everywhere. Gradient:
+
+    dg/dl = rho^2 sin(2u) / R [cos u >= 0],   dg/dz = 2 (z - z0),
+    dg/dh = 2 rho S(u).
+
+``sqrt(s^2) - r`` is the exact 3D distance of the point from the branch's cylindrical
+surface, as long as the point is outside the main pipe and the foot of its perpendicular
+on the branch axis lies within the branch (0 <= rho cos u <= R + height).
+
+The circle of radius r around (l0, z0) lies inside the envelope (asin x >= x): the circle
+model misses a rim whose width is largest on z = z0, R asin(r / R) - r (about r^3 / 6R^2
+for a small inlet, 8.8 mm for r = 0.6 R at R = 0.203 m, 0.57 R for an equal tee). For points
+high above the surface the true cross-section is narrower in l (R asin(r / rho)) and the
+circle is conservative from the height :func:`crossover_height` on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from robin_pin.developed_view import check_radius, wrap_l
+from robin_pin.exceptions import ParameterError
+
+
+def _inlet_radius(r: object, R: float) -> float:
+    if isinstance(r, bool) or not isinstance(r, int | float | np.floating | np.integer):
+        raise ParameterError(f"inlet radius must be a real number, got {r!r}")
+    r = float(r)
+    if not math.isfinite(r) or r <= 0.0:
+        raise ParameterError(f"inlet radius must be finite and > 0, got {r!r}")
+    if r > R:
+        raise ParameterError(f"inlet radius {r!r} m exceeds the pipe radius {R!r} m")
+    return r
+
+
+def _finite_array(name: str, value: object) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(array)):
+        raise ParameterError(f"{name} must be finite, got {value!r}")
+    return array
+
+
+def _axis_distance2(l, z, l0, z0, R, h, front_only=True):
+    """s^2 and d s^2 / d(l, z, h) (module doc), checked and broadcast."""
+    l, z, h = (_finite_array(n, v) for n, v in (("l", l), ("z", z), ("h", h)))
+    l0, z0 = float(_finite_array("l0", l0)), float(_finite_array("z0", z0))
+    u = wrap_l(l - l0, R) / R
+    dz = z - z0
+    rho = R + h
+    front = np.cos(u) >= 0.0 if front_only else np.ones(np.shape(u), dtype=bool)
+    S = np.where(front, np.sin(u) ** 2, 1.0)
+    value = dz**2 + rho**2 * S
+    grad = np.stack(
+        np.broadcast_arrays(
+            np.where(front, rho**2 * np.sin(2.0 * u) / R, 0.0), 2.0 * dz, 2.0 * rho * S
+        ),
+        axis=-1,
+    )
+    return value, grad
+
+
+def envelope(
+    l: object,
+    z: object,
+    l0: float,
+    z0: float,
+    r: float,
+    R: float,
+    h: object = 0.0,
+    *,
+    front_only: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """g = (z - z0)^2 + rho^2 S(u) - r^2 and its gradient d g / d(l, z, h).
+
+    Arrays broadcast; returns ``value`` (...,) [m^2] and ``gradient`` (..., 3) [m, m, m].
+    ``front_only=False`` gives the raw formula with S = sin^2 u everywhere (for comparison:
+    it has the spurious zero set round l0 +- pi R).
+    """
+    R = check_radius(R)
+    r = _inlet_radius(r, R)
+    value, grad = _axis_distance2(l, z, l0, z0, R, h, front_only)
+    return value - r**2, grad
+
+
+def axis_distance(
+    l: object, z: object, l0: float, z0: float, R: float, h: object = 0.0
+) -> np.ndarray:
+    """s = distance [m] of the point (l, z, h) from the branch axis half-line (module doc)."""
+    value, _ = _axis_distance2(l, z, l0, z0, check_radius(R), h)
+    return np.sqrt(value)
+
+
+def clearance(
+    l: object, z: object, l0: float, z0: float, r: float, R: float, h: object = 0.0
+) -> np.ndarray:
+    """s - r [m]: the exact 3D distance of the point from the branch's cylindrical surface
+    (negative inside), the counterpart of the circle's |P - S| - r."""
+    r = _inlet_radius(r, check_radius(R))
+    return axis_distance(l, z, l0, z0, R, h) - r
+
+
+def circle_clearance(l: object, z: object, l0: float, z0: float, r: float, R: float) -> np.ndarray:
+    """|P - S| - r [m] of the report's circle model (l the short way round)."""
+    R = check_radius(R)
+    dl = wrap_l(np.asarray(l, dtype=float) - l0, R)
+    return np.hypot(dl, np.asarray(z, dtype=float) - z0) - r
+
+
+def half_width(R: float, r: float, dz: object = 0.0, h: object = 0.0) -> np.ndarray:
+    """The exact half-width in l [m] of the inlet's cross-section at axial offset ``dz`` and
+    height ``h`` above the surface: R asin(sqrt(r^2 - dz^2) / (R + h)); nan for |dz| >= r."""
+    R = check_radius(R)
+    r = _inlet_radius(r, R)
+    dz, h = np.asarray(dz, dtype=float), np.asarray(h, dtype=float)
+    with np.errstate(invalid="ignore"):
+        chord = np.sqrt(r**2 - dz**2)
+        return np.where(np.abs(dz) < r, R * np.arcsin(np.minimum(chord / (R + h), 1.0)), np.nan)
+
+
+def crossover_height(R: float, r: float) -> float:
+    """The height [m] above which the circle of radius r is wider in l than the true
+    cross-section of the branch (r / sin(r / R) - R); below it the circle is too small."""
+    R = check_radius(R)
+    r = _inlet_radius(r, R)
+    return r / math.sin(r / R) - R
+
+
+@dataclass(frozen=True)
+class CircleComparison:
+    """Where the circle model of an inlet is wrong (surface, h = 0).
+
+    ``ratio`` r / R; ``circle_half_width`` r and ``exact_half_width`` R asin(r / R) [m] on
+    z = z0; ``max_error`` [m]: how far the true envelope reaches outside the circle (largest
+    over the boundary; the circle's clearance overestimates the truth by up to this much);
+    ``area_circle``, ``area_envelope`` [m^2] in the developed view; ``missed_fraction``: the
+    share of the envelope outside the circle; ``crossover_height`` [m] (see
+    :func:`crossover_height`).
+    """
+
+    R: float
+    r: float
+    ratio: float
+    circle_half_width: float
+    exact_half_width: float
+    max_error: float
+    area_circle: float
+    area_envelope: float
+    missed_fraction: float
+    crossover_height: float
+
+
+def compare_circle(R: float, r: float, samples: int = 2001) -> CircleComparison:
+    """Compare the circle of radius r with the exact envelope of an inlet of radius r."""
+    R = check_radius(R)
+    r = _inlet_radius(r, R)
+    t = np.linspace(-1.0, 1.0, samples)
+    dz = r * np.sin(0.5 * np.pi * t)  # denser near |dz| = r
+    width = np.nan_to_num(half_width(R, r, dz), nan=0.0)
+    outside = np.hypot(width, dz) - r
+    # area: integral over dz of 2 * width (trapezoid on the dz samples)
+    area = float(np.sum(0.5 * (width[1:] + width[:-1]) * np.diff(dz)) * 2.0)
+    return CircleComparison(
+        R=R,
+        r=r,
+        ratio=r / R,
+        circle_half_width=r,
+        exact_half_width=R * math.asin(r / R),
+        max_error=float(outside.max()),
+        area_circle=math.pi * r**2,
+        area_envelope=area,
+        missed_fraction=1.0 - math.pi * r**2 / area,
+        crossover_height=crossover_height(R, r),
+    )
+
+
+def misclassified(l: object, z: object, l0: float, z0: float, r: float, R: float) -> np.ndarray:
+    """Boolean mask of surface points inside the true envelope but outside the circle: where
+    the circle model believes the surface is clear and it is not."""
+    inside, _ = envelope(l, z, l0, z0, r, R)
+    return (inside < 0.0) & (circle_clearance(l, z, l0, z0, r, R) >= 0.0)
+
+
+@dataclass(frozen=True)
+class SegmentMinimum:
+    """The minimum of g over a developed-view segment P0 P1 (the link term).
+
+    ``k`` in [0, 1]: the minimiser X = P0 + k (P1 - P0); ``value`` g(X) [m^2]; ``point`` X
+    (l, z) [m] (l continuous with P0); ``gradient0``, ``gradient1`` (2,): d value / d P0
+    and d value / d P1 in (l, z) = (1 - k) grad g(X) and k grad g(X) (envelope theorem:
+    valid at an interior stationary minimiser and at an end point alike); ``interior``
+    0 < k < 1 (the report's switch: only then is the link term active).
+    """
+
+    k: float
+    value: float
+    point: np.ndarray
+    gradient0: np.ndarray
+    gradient1: np.ndarray
+
+    @property
+    def interior(self) -> bool:
+        return 0.0 < self.k < 1.0
+
+
+def segment_minimum(
+    p0: object, p1: object, l0: float, z0: float, r: float, R: float, samples: int = 33
+) -> SegmentMinimum:
+    """min over k in [0, 1] of g(P0 + k (P1 - P0)) for developed-view points P0, P1 (l, z)
+    [m]; l of P1 is taken the short way round from P0.
+
+    g is not convex along a segment far from the inlet, so the minimiser is bracketed on
+    ``samples`` values of k and refined by safeguarded Newton steps on dg/dk.
+    """
+    R = check_radius(R)
+    p0 = _finite_array("p0", p0).reshape(2)
+    p1 = _finite_array("p1", p1).reshape(2)
+    d = np.array([float(wrap_l(p1[0] - p0[0], R)), p1[1] - p0[1]])
+
+    def g(k):
+        point = p0 + np.multiply.outer(np.atleast_1d(k), d)
+        return envelope(point[:, 0], point[:, 1], l0, z0, r, R)
+
+    ks = np.linspace(0.0, 1.0, samples)
+    values, _ = g(ks)
+    best = int(np.argmin(values))
+    lo, hi = ks[max(best - 1, 0)], ks[min(best + 1, samples - 1)]
+    k = ks[best]
+    for _ in range(50):
+        _, grad = g(k)
+        slope = float(grad[0, :2] @ d)
+        u = float(wrap_l(p0[0] + k * d[0] - l0, R)) / R
+        curv = 2.0 * d[1] ** 2 + (2.0 * d[0] ** 2 * math.cos(2.0 * u) if math.cos(u) >= 0 else 0.0)
+        if slope > 0:
+            hi = k
+        elif slope < 0:
+            lo = k
+        else:
+            break
+        step = k - slope / curv if curv > 0 else math.nan
+        new = step if lo < step < hi else 0.5 * (lo + hi)
+        if abs(new - k) < 1e-15:
+            break
+        k = new
+    candidates = np.array([0.0, k, 1.0])
+    cvals, _ = g(candidates)
+    k = float(candidates[int(np.argmin(cvals))])
+    value, grad = g(k)
+    grad = grad[0, :2]
+    return SegmentMinimum(
+        k=k,
+        value=float(value[0]),
+        point=p0 + k * d,
+        gradient0=(1.0 - k) * grad,
+        gradient1=k * grad,
+    )
+
+
+@dataclass(frozen=True)
+class InletTerms:
+    """The proposed obstacle terms of one inlet for P extremal points (reference for an
+    ``InletObstacle`` in the Objective, eq. 25/27 with the exact envelope in place of the
+    circle).
+
+    ``w1``, ``w3`` [-]: the point and link terms; ``gradient`` (P, 3): d(w1 + w3)/d(l, z, h)
+    of each point (h does not enter: the surface envelope); ``point_clearance`` (P,) and
+    ``link_clearance`` (P - 1,): s - r [m] at the points / the links' minimisers; ``k``
+    (P - 1,) the minimisers.
+    """
+
+    w1: float
+    w3: float
+    gradient: np.ndarray
+    point_clearance: np.ndarray
+    link_clearance: np.ndarray
+    k: np.ndarray
+
+
+def inlet_terms(
+    points: object,
+    l0: float,
+    z0: float,
+    r: float,
+    R: float,
+    *,
+    weight: float = 1.0,
+    point_weights: object = 1.0,
+    margin: float = 0.0,
+) -> InletTerms:
+    """w1 and w3 of one inlet with the exact envelope (the math proposed for the Objective).
+
+    ``points`` (P, 3): (l, z, h) of the extremal points [m]. With g_m = s^2 - (r + m)^2:
+
+    - w1 = sum_i 1/2 w k1_i g_m(P_i) where g_m(P_i) < 0;
+    - w3 = sum_i 1/2 w k1_i g_m(X_i) where 0 < k_i < 1 and g_m(X_i) < 0, X_i the minimiser
+      of g_m on the segment P_i P_{i+1} (l the short way round);
+    - d w1 / d P_i = 1/2 w k1_i grad g(P_i); d w3 / d P_i = 1/2 w k1_i (1 - k_i) grad g(X_i),
+      d w3 / d P_{i+1} = 1/2 w k1_i k_i grad g(X_i) (envelope theorem), grad g from
+      :func:`envelope`: (R sin 2u [cos u >= 0], 2 (z - z0)).
+
+    Chain with d(l, z, h)/dq of the points (robin_pin.developed_view.point_gradient @ J) for
+    dw/dq. ``r + margin`` must not exceed R.
+    """
+    R = check_radius(R)
+    points = _finite_array("points", points)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise ParameterError(f"points must have shape (P, 3), got {points.shape}")
+    count = len(points)
+    k1 = np.broadcast_to(_finite_array("point_weights", point_weights), (count,))
+    reach = _inlet_radius(r + margin, R)
+    value, grad = envelope(points[:, 0], points[:, 1], l0, z0, reach, R)
+    on = value < 0.0
+    w1 = 0.5 * weight * float(np.sum(np.where(on, k1 * value, 0.0)))
+    gradient = np.zeros((count, 3))
+    gradient[:, :2] = np.where(on[:, None], 0.5 * weight * k1[:, None] * grad[:, :2], 0.0)
+    w3 = 0.0
+    ks, link = np.zeros(max(count - 1, 0)), np.zeros(max(count - 1, 0))
+    for i in range(count - 1):
+        m = segment_minimum(points[i, :2], points[i + 1, :2], l0, z0, reach, R)
+        ks[i] = m.k
+        link[i] = math.sqrt(max(m.value + reach**2, 0.0)) - r
+        if m.interior and m.value < 0.0:
+            w3 += 0.5 * weight * k1[i] * m.value
+            gradient[i, :2] += 0.5 * weight * k1[i] * m.gradient0
+            gradient[i + 1, :2] += 0.5 * weight * k1[i] * m.gradient1
+    return InletTerms(
+        w1=w1,
+        w3=w3,
+        gradient=gradient,
+        point_clearance=np.sqrt(np.maximum(value + reach**2, 0.0)) - r,
+        link_clearance=link,
+        k=ks,
+    )
+
+
+__all__ = [
+    "CircleComparison",
+    "InletTerms",
+    "SegmentMinimum",
+    "axis_distance",
+    "circle_clearance",
+    "clearance",
+    "compare_circle",
+    "crossover_height",
+    "envelope",
+    "half_width",
+    "inlet_terms",
+    "misclassified",
+    "segment_minimum",
+]

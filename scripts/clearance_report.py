@@ -1,0 +1,342 @@
+"""The 3D truth behind the developed view: exact clearances (coal) along a scenario's run.
+
+    python scripts/clearance_report.py --scenario seed [--out DIR]
+
+Runs the scenario's JOG script (robin_pin.runs.run_scenario), computes the exact 3D
+distances between the robot's collision geometry and the pipe and every branch inlet
+(robin_pin.clearance) at every instant, and prints them next to what the developed-view
+objective believed (its point and link clearances to the obstacle circles), per inlet, with
+the closest link. With --out, writes trajectory.csv, clearance.csv and report.txt there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from robin_pin import inlet as inlet_math
+from robin_pin.clearance import (
+    DEFAULT_INLET_HEIGHT,
+    DEFAULT_PIPE_LENGTH,
+    PIPE,
+    ClearanceModel,
+    ClearanceTrace,
+    Environment,
+)
+from robin_pin.exceptions import RobinError
+from robin_pin.runs import Run, run_scenario, write_csv
+from robin_pin.scenario import Scenario, load_scenario
+
+
+@dataclass(frozen=True)
+class Report:
+    """Everything the report prints: the run, the 3D trace and the developed-view beliefs.
+
+    ``dv_point`` / ``dv_link`` (T, obstacles): smallest developed-view clearance [m] of the
+    extremal points / links to each circle; ``envelope_point`` (T, obstacles): the same
+    points against the exact inlet envelope on the surface (robin_pin.inlet.clearance);
+    ``lifted_point`` (T, obstacles): the points' exact 3D distance from the branch
+    cylinder at their height h (the lifted envelope; link thickness not included);
+    ``dv_tool`` / ``envelope_tool`` (T, obstacles): the jogged frame's origin (the tool,
+    not one of the objective's points) to the circles / the exact envelopes.
+    """
+
+    scenario: Scenario
+    run: Run
+    trace: ClearanceTrace
+    environment: Environment
+    model: ClearanceModel
+    dv_point: np.ndarray
+    dv_link: np.ndarray
+    envelope_point: np.ndarray
+    lifted_point: np.ndarray
+    dv_tool: np.ndarray
+    envelope_tool: np.ndarray
+    seconds_run: float
+    seconds_3d: float
+
+
+def build_report(
+    scenario: Scenario,
+    *,
+    optimize: bool = True,
+    inlet_height: float = DEFAULT_INLET_HEIGHT,
+    pipe_length: float = DEFAULT_PIPE_LENGTH,
+) -> Report:
+    robot = scenario.load_robot()
+    environment = Environment.from_scenario(
+        scenario, inlet_height=inlet_height, pipe_length=pipe_length
+    )
+    start = time.perf_counter()
+    run = run_scenario(scenario, optimize=optimize, robot=robot)
+    seconds_run = time.perf_counter() - start
+    start = time.perf_counter()
+    model = ClearanceModel(robot, environment)
+    trace = model.along(run.q)
+    seconds_3d = time.perf_counter() - start
+
+    controller = scenario.controller(robot, optimize=optimize)
+    m, T = len(scenario.obstacles), len(run.q)
+    dv_point = np.full((T, m), math.inf)
+    dv_link = np.full((T, m), math.inf)
+    env_point = np.full((T, m), math.inf)
+    lifted = np.full((T, m), math.inf)
+    dv_tool = np.full((T, m), math.inf)
+    env_tool = np.full((T, m), math.inf)
+    labels = [label.split(".")[-1] for label in run.labels]
+    if m and labels[:2] == ["l", "z"]:
+        tool_l, tool_z = run.x[:, 0], run.x[:, 1]
+        for j, o in enumerate(scenario.obstacles):
+            dv_tool[:, j] = inlet_math.circle_clearance(
+                tool_l, tool_z, o.l, o.z, o.radius, scenario.pipe_radius
+            )
+            env_tool[:, j] = inlet_math.clearance(
+                tool_l, tool_z, o.l, o.z, o.radius, scenario.pipe_radius
+            )
+    if controller.points and m:
+        R = scenario.pipe_radius
+        for t, q in enumerate(run.q):
+            terms = controller.objective_terms(q)
+            dv_point[t] = terms.point_clearance.min(axis=0)
+            if terms.link_clearance.size:
+                dv_link[t] = terms.link_clearance.min(axis=0)
+            for j, obstacle in enumerate(scenario.obstacles):
+                env_point[t, j] = inlet_math.clearance(
+                    terms.points[:, 0],
+                    terms.points[:, 1],
+                    obstacle.l,
+                    obstacle.z,
+                    obstacle.radius,
+                    R,
+                ).min()
+                lifted[t, j] = inlet_math.clearance(
+                    terms.points[:, 0],
+                    terms.points[:, 1],
+                    obstacle.l,
+                    obstacle.z,
+                    obstacle.radius,
+                    R,
+                    terms.points[:, 2],
+                ).min()
+    return Report(
+        scenario,
+        run,
+        trace,
+        environment,
+        model,
+        dv_point,
+        dv_link,
+        env_point,
+        lifted,
+        dv_tool,
+        env_tool,
+        seconds_run,
+        seconds_3d,
+    )
+
+
+def _mm(value: float) -> str:
+    return f"{1e3 * value:.1f}" if math.isfinite(value) else "-"
+
+
+def format_report(report: Report) -> str:
+    sc, run, trace = report.scenario, report.run, report.trace
+    R = sc.pipe_radius
+    lines = [
+        f"scenario {sc.name!r} ({sc.source}): {len(run.times)} instants, {run.times[-1]:.2f} s, "
+        f"dt {sc.dt} s, null-space {'on' if run.optimize else 'off'}",
+        f"pipe R = {R} m; {len(sc.obstacles)} inlet(s), modelled in 3D as cylinders of height "
+        f"{report.environment.inlets[0].height if sc.obstacles else DEFAULT_INLET_HEIGHT} m "
+        "above the surface",
+        f"run {report.seconds_run:.2f} s, 3D distances {report.seconds_3d:.2f} s "
+        f"({1e6 * report.seconds_3d / len(run.times):.0f} us per instant)",
+        "",
+    ]
+    if sc.obstacles:
+        lines += [
+            "inlets: circle model against the exact envelope (surface, z = z0)",
+            f"{'':8} {'l [m]':>7} {'z [m]':>7} {'r [m]':>7} {'r/R':>5} "
+            f"{'circle misses [mm]':>19} {'missed area':>11} {'circle safe above h [mm]':>25}",
+        ]
+        for j, o in enumerate(sc.obstacles):
+            if o.radius > R:
+                lines.append(f"inlet_{j}  r > R: no perpendicular branch")
+                continue
+            c = inlet_math.compare_circle(R, o.radius)
+            lines.append(
+                f"inlet_{j}  {o.l:7.3f} {o.z:7.3f} {o.radius:7.3f} {c.ratio:5.2f} "
+                f"{1e3 * c.max_error:19.2f} {100 * c.missed_fraction:10.1f}% "
+                f"{1e3 * c.crossover_height:25.1f}"
+            )
+        lines.append("")
+    lines += [
+        "smallest clearance over the run [mm]",
+        "  dv: the developed view with circles; point / link: the objective's extremal points",
+        "  and links (what it believed); tool: the jogged frame (not one of its points)",
+        "  env: the same points / tool against the exact envelope on the surface (3D distance",
+        "  of their foot on the surface from the branch); env h: the points at their height",
+        "  (exact 3D distance of the point from the branch, link thickness not included)",
+        "  3D: coal, every collision geometry of the robot; the closest link, and when",
+        f"{'':10} {'dv point':>8} {'dv link':>8} {'dv tool':>8} {'env point':>9} "
+        f"{'env h':>8} {'env tool':>8} {'3D':>8}  {'closest link':<18} {'t [s]':>6}",
+    ]
+
+    def row(name, j, d3, t, link):
+        cols = slice(None) if j is None else j
+        values = [
+            report.dv_point[:, cols],
+            report.dv_link[:, cols],
+            report.dv_tool[:, cols],
+            report.envelope_point[:, cols],
+            report.lifted_point[:, cols],
+            report.envelope_tool[:, cols],
+        ]
+        cells = [_mm(float(np.min(v)) if v.size else math.inf) for v in values]
+        return (
+            f"{name:10} {cells[0]:>8} {cells[1]:>8} {cells[2]:>8} {cells[3]:>9} {cells[4]:>8} "
+            f"{cells[5]:>8} {_mm(d3[t]):>8}  {link:<18} {run.times[t]:6.2f}"
+        )
+
+    for j in range(len(sc.obstacles)):
+        name = f"inlet_{j}"
+        d3 = trace.to(name)
+        t = int(np.argmin(d3))
+        lines.append(row(name, j, d3, t, _closest_link(report, name, t)))
+    if sc.obstacles:
+        d3 = trace.inlet_distance
+        t = int(np.argmin(d3))
+        lines.append(row("all inlets", None, d3, t, _closest_link(report, None, t, inlets=True)))
+    if PIPE in trace.obstacles:
+        d3 = trace.to(PIPE)
+        t = int(np.argmin(d3))
+        lines.append(
+            f"{PIPE:10} {'':62} {_mm(d3[t]):>8}  "
+            f"{_closest_link(report, PIPE, t):<18} {run.times[t]:6.2f}"
+        )
+    t = int(np.argmin(trace.distance))
+    lines += [
+        "",
+        f"smallest 3D clearance: {1e3 * trace.distance[t]:.1f} mm, link {trace.link[t]} to "
+        f"{trace.obstacle[t]} at t = {run.times[t]:.2f} s"
+        + ("  ** CONTACT **" if trace.distance[t] <= 0 else ""),
+    ]
+    if sc.obstacles:
+        dv = min(float(np.min(run.point_clearance)), float(np.min(run.link_clearance)))
+        d3 = float(trace.inlet_distance.min())
+        lines.append(
+            f"inlets: the objective believed {1e3 * dv:.1f} mm (tool in the developed view "
+            f"{1e3 * float(report.dv_tool.min()):.1f} mm), the 3D truth is {1e3 * d3:.1f} mm"
+        )
+    return "\n".join(lines)
+
+
+def _closest_link(report: Report, obstacle: str | None, t: int, *, inlets: bool = False) -> str:
+    """The link closest to ``obstacle`` (or to any inlet) at instant t (recomputed)."""
+    c = report.model.distances(report.run.q[t])
+    if inlets:
+        names = [n for n in c.per_obstacle if n != PIPE]
+        best = min(names, key=lambda n: c.per_obstacle[n])
+        link, _ = c.closest_to(best)
+        return f"{link} ({best})"
+    link, _ = c.closest_to(obstacle)
+    return link
+
+
+def write_outputs(report: Report, folder: Path, text: str) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    write_csv(report.run, folder / "trajectory.csv")
+    trace = report.trace
+    with open(folder / "clearance.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(
+            [
+                "time",
+                "dv_point_clearance",
+                "dv_link_clearance",
+                "clearance_3d",
+                "inlet_clearance_3d",
+                "closest_link",
+                "closest_object",
+                *(f"clearance_3d_{name}" for name in trace.obstacles),
+            ]
+        )
+        for t, time_s in enumerate(report.run.times):
+            writer.writerow(
+                [
+                    repr(float(time_s)),
+                    repr(float(report.run.point_clearance[t])),
+                    repr(float(report.run.link_clearance[t])),
+                    repr(float(trace.distance[t])),
+                    repr(float(trace.inlet_distance[t])),
+                    trace.link[t],
+                    trace.obstacle[t],
+                    *(repr(float(v)) for v in trace.per_obstacle[t]),
+                ]
+            )
+    (folder / "report.txt").write_text(text + "\n")
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text!r}")
+    return value
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="clearance_report.py", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument("--scenario", required=True, help="shipped scenario name or TOML file")
+    parser.add_argument("--out", type=Path, help="folder for trajectory.csv, clearance.csv")
+    parser.add_argument(
+        "--null-space",
+        choices=("on", "off"),
+        default="on",
+        help="run with the null-space objective (default on)",
+    )
+    parser.add_argument(
+        "--inlet-height",
+        type=_positive_float,
+        default=DEFAULT_INLET_HEIGHT,
+        help=f"height of the branch pipes above the surface [m] (default {DEFAULT_INLET_HEIGHT})",
+    )
+    parser.add_argument(
+        "--pipe-length",
+        type=_positive_float,
+        default=DEFAULT_PIPE_LENGTH,
+        help=f"length of the main pipe [m], centred on z = 0 (default {DEFAULT_PIPE_LENGTH})",
+    )
+    args = parser.parse_args(argv)
+    if args.out is not None and args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out {str(args.out)!r} exists and is not a folder")
+    try:
+        scenario = load_scenario(args.scenario)
+        report = build_report(
+            scenario,
+            optimize=args.null_space == "on",
+            inlet_height=args.inlet_height,
+            pipe_length=args.pipe_length,
+        )
+    except RobinError as error:
+        parser.exit(2, f"{parser.prog}: error: {error}\n")
+    text = format_report(report)
+    print(text)
+    if args.out is not None:
+        write_outputs(report, args.out, text)
+        print(f"\nwrote {args.out / 'trajectory.csv'}, {args.out / 'clearance.csv'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

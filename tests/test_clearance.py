@@ -1,0 +1,410 @@
+"""Exact 3D clearance (robin_pin.clearance): coal through Pinocchio against independent
+computations, the exclusion list, bad input, and the report script."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import robin_pin
+from robin_pin.clearance import (
+    DEFAULT_EXCLUDE,
+    PIPE,
+    ClearanceModel,
+    Environment,
+    Inlet,
+    inlet_placement,
+)
+
+R = 0.203
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "clearance_report.py"
+
+
+# -- independent references ------------------------------------------------------------------
+
+
+def point_to_cylinder(p: np.ndarray, radius: float, half_length: float) -> float:
+    """Signed distance from point p (cylinder frame: axis z, centred) to a solid cylinder."""
+    s = math.hypot(p[0], p[1])
+    t = abs(p[2])
+    if s <= radius and t <= half_length:
+        return -min(radius - s, half_length - t)
+    return math.hypot(max(s - radius, 0.0), max(t - half_length, 0.0))
+
+
+def ball_robot(radius: float) -> pin.RobotWrapper:
+    """A sphere on three prismatic joints x, y, z: q is the position of its centre."""
+    model = pin.Model()
+    model.name = "ball"
+    joint = 0
+    for name, kind in (("x", pin.JointModelPX), ("y", pin.JointModelPY), ("z", pin.JointModelPZ)):
+        joint = model.addJoint(joint, kind(), pin.SE3.Identity(), f"joint_{name}")
+    frame = model.addFrame(pin.Frame("ball", joint, 0, pin.SE3.Identity(), pin.FrameType.BODY))
+    collision = pin.GeometryModel()
+    collision.addGeometryObject(
+        pin.GeometryObject("ball_0", joint, frame, pin.SE3.Identity(), coal.Sphere(radius))
+    )
+    return pin.RobotWrapper(model, collision, collision.copy())
+
+
+def box_to_line_distance(center, rotation, half, point, direction, iterations=4000) -> float:
+    """min over the box (centre, rotation, half sizes) of the distance to the line through
+    ``point`` along unit ``direction``: a convex QP, solved by projected gradient."""
+    P = np.eye(3) - np.outer(direction, direction)
+    A = P @ rotation
+    b = P @ (center - point)
+    step = 1.0 / (2.0 * np.linalg.norm(A, 2) ** 2)
+    s = np.zeros(3)
+    for _ in range(iterations):
+        s = np.clip(s - step * 2.0 * A.T @ (A @ s + b), -half, half)
+    return float(np.linalg.norm(A @ s + b)), center + rotation @ s
+
+
+# -- the environment against analytic distances ------------------------------------------------
+
+
+@pytest.fixture
+def environment():
+    return Environment(R, [Inlet(0.10, 0.62, 0.06), Inlet(-0.17, 0.30, 0.05, height=0.3)])
+
+
+def test_environment_objects(environment):
+    assert environment.names == ("pipe", "inlet_0", "inlet_1")
+    pipe, a, b = environment.objects
+    assert pipe.geometry.radius == R
+    assert a.geometry.radius == 0.06
+    assert a.geometry.halfLength == pytest.approx(0.5 * (R + 0.5))
+    assert b.geometry.halfLength == pytest.approx(0.5 * (R + 0.3))
+
+
+@pytest.mark.parametrize("l", [0.1, -0.17, 0.6, -0.63, 2.0])
+def test_inlet_axis_meets_the_surface_at_its_developed_view_position(l):
+    inlet = Inlet(l, 0.4, 0.05)
+    placement = inlet_placement(R, inlet)
+    axis = placement.rotation[:, 2]
+    assert np.linalg.det(placement.rotation) == pytest.approx(1.0)
+    start = placement.translation - 0.5 * (R + inlet.height) * axis
+    np.testing.assert_allclose(start, [0.0, 0.0, 0.4], atol=1e-12)
+    on_surface = pin.SE3(np.eye(3), start + R * axis)
+    f = robin_pin.developed_view(on_surface, R)
+    period = 2 * math.pi * R
+    assert (f[0] - l + 0.5 * period) % period - 0.5 * period == pytest.approx(0.0, abs=1e-12)
+    assert f[1] == pytest.approx(0.4)
+    assert f[2] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_ball_distances_match_analytic(environment, rng):
+    """A sphere of radius 1 cm at random places round the pipe: coal through Pinocchio
+    against the analytic point-to-cylinder distance less the sphere radius."""
+    radius = 0.01
+    model = ClearanceModel(ball_robot(radius), environment)
+    assert model.links == ("ball",)
+    for _ in range(200):
+        rho = rng.uniform(R + 0.002, R + 0.25)
+        phi = rng.uniform(-math.pi, math.pi)
+        centre = np.array([rho * math.cos(phi), rho * math.sin(phi), rng.uniform(0.0, 0.9)])
+        c = model.distances(centre)
+        expected = {PIPE: rho - R - radius}
+        for obj in environment.objects[1:]:
+            local = obj.placement.actInv(centre)
+            expected[obj.name] = (
+                point_to_cylinder(local, obj.geometry.radius, obj.geometry.halfLength) - radius
+            )
+        for name, value in expected.items():
+            assert c.per_obstacle[name] == pytest.approx(value, abs=1e-6), name
+        assert c.distance == pytest.approx(min(expected.values()), abs=1e-6)
+        assert c.link == "ball" and c.geometry == "ball_0"
+        assert c.in_contact == (c.distance <= 0)
+
+
+def test_ball_penetration_is_negative(environment):
+    """Signed distances (coal EPA): a 10 mm sphere whose centre is 6 mm outside an inlet's
+    side is 4 mm into it; with the centre 6 mm inside, 16 mm."""
+    model = ClearanceModel(ball_robot(0.01), environment)
+    inlet = environment.inlets[0]
+    phi = inlet.l / R
+    rho = R + 0.03  # 3 cm above the surface, on the branch's side facing -z
+    for offset, expected in ((-0.006, -0.004), (0.006, -0.016)):
+        z = inlet.z - inlet.radius + offset
+        c = model.distances(np.array([rho * math.cos(phi), rho * math.sin(phi), z]))
+        assert c.obstacle == "inlet_0"
+        assert c.distance == pytest.approx(expected, abs=1e-6)
+        assert c.in_contact
+
+
+def test_probe_box_against_the_pipe_and_an_inlet(full_robot, rng):
+    """The probe box ee_0 of the full robot at random poses: coal against an independent
+    convex QP (box to the pipe axis line, and to the inlet axis line)."""
+    inlet = Inlet(0.0, 0.55, 0.06)
+    env = Environment(R, [inlet])
+    model = ClearanceModel(full_robot, env)
+    geometry = full_robot.collision_model.geometryObjects[
+        full_robot.collision_model.getGeometryId("ee_0")
+    ]
+    half = np.array([geometry.geometry.halfSide]).reshape(3)
+    data = full_robot.model.createData()
+    gdata = full_robot.collision_model.createData()
+    box_id = full_robot.collision_model.getGeometryId("ee_0")
+    placement = inlet_placement(R, inlet)
+    axis_point = placement.translation
+    axis = placement.rotation[:, 2]
+    checked = 0
+    for _ in range(30):
+        q = full_robot.q0 + rng.normal(scale=0.15, size=13)
+        q = np.clip(q, full_robot.model.lowerPositionLimit, full_robot.model.upperPositionLimit)
+        pin.framesForwardKinematics(full_robot.model, data, q)
+        pin.updateGeometryPlacements(full_robot.model, data, full_robot.collision_model, gdata)
+        box = gdata.oMg[box_id]
+        c = model.distances(q)
+        to_pipe, _ = box_to_line_distance(
+            box.translation, box.rotation, half, np.zeros(3), np.array([0.0, 0.0, 1.0])
+        )
+        if to_pipe - R > 1e-4:  # outside the pipe: the signed distance is the QP's
+            assert c.per_pair[("ee_0", PIPE)] == pytest.approx(to_pipe - R, abs=1e-6)
+            checked += 1
+        to_axis, nearest = box_to_line_distance(
+            box.translation, box.rotation, half, axis_point, axis
+        )
+        along = float((nearest - axis_point) @ axis)
+        if to_axis - inlet.radius > 1e-4 and abs(along) < 0.5 * (R + inlet.height) - 0.05:
+            assert c.per_pair[("ee_0", "inlet_0")] == pytest.approx(
+                to_axis - inlet.radius, abs=1e-6
+            )
+            checked += 1
+    assert checked >= 30
+
+
+def test_clearance_model_matches_coal_directly(full_robot, environment):
+    """The Pinocchio plumbing (placements, pairs) against coal.distance on each geometry."""
+    model = ClearanceModel(full_robot, environment)
+    q = full_robot.q0
+    c = model.distances(q)
+    data = full_robot.model.createData()
+    gdata = full_robot.collision_model.createData()
+    pin.framesForwardKinematics(full_robot.model, data, q)
+    pin.updateGeometryPlacements(full_robot.model, data, full_robot.collision_model, gdata)
+    for i, geometry in enumerate(full_robot.collision_model.geometryObjects):
+        direct = environment.distances_to(geometry.geometry, gdata.oMg[i])
+        for name, value in zip(environment.names, direct, strict=True):
+            if (geometry.name, name) in c.per_pair:
+                # coal's GJK tolerance and Pinocchio's warm start: a few micrometres
+                assert c.per_pair[(geometry.name, name)] == pytest.approx(value, abs=1e-5)
+    best = min(c.per_pair, key=c.per_pair.get)
+    assert (c.geometry, c.obstacle) == best
+    assert c.per_link[c.link] == c.distance
+    assert np.linalg.norm(c.robot_point - c.obstacle_point) == pytest.approx(
+        abs(c.distance), abs=1e-6
+    )
+    link, distance = c.closest_to("inlet_0")
+    assert distance == c.per_obstacle["inlet_0"]
+    assert c.per_link[link] <= distance
+
+
+def test_along_matches_distances(full_robot, environment):
+    model = ClearanceModel(full_robot, environment)
+    qs = np.array([full_robot.q0, full_robot.q0 + 0.05, full_robot.q0 - 0.05])
+    trace = model.along(qs)
+    for t, q in enumerate(qs):
+        c = model.distances(q)
+        close = {"abs": 1e-5}  # warm-started GJK: equal to a few micrometres
+        assert trace.distance[t] == pytest.approx(c.distance, **close)
+        assert trace.link[t] == c.link and trace.obstacle[t] == c.obstacle
+        for j, name in enumerate(trace.obstacles):
+            assert trace.per_obstacle[t, j] == pytest.approx(c.per_obstacle[name], **close)
+        for j, name in enumerate(trace.links):
+            assert trace.per_link[t, j] == pytest.approx(c.per_link[name], **close)
+        assert trace.inlet_distance[t] == pytest.approx(c.inlet_distance, **close)
+    assert trace.to(PIPE) == pytest.approx(trace.per_obstacle[:, 0])
+
+
+# -- the exclusion list --------------------------------------------------------------------------
+
+
+def test_default_exclusion_rail_and_carriage_from_the_pipe_only(full_robot, environment):
+    model = ClearanceModel(full_robot, environment)
+    assert model.excluded == frozenset(DEFAULT_EXCLUDE)
+    pairs = set(model.pairs)
+    for name in ("dh_0_0", "dh_0_23", "cell_1_0"):
+        assert (name, PIPE) not in pairs
+        assert (name, "inlet_0") in pairs  # still checked against the inlets
+    # without exclusion the carriage box sits on the pipe: distance 0
+    everything = ClearanceModel(full_robot, environment, exclude=())
+    c = everything.distances(full_robot.q0)
+    assert c.per_pair[("cell_1_0", PIPE)] == pytest.approx(0.0, abs=1e-9)
+    assert c.distance <= 1e-9
+    assert ClearanceModel(full_robot, environment).distances(full_robot.q0).distance > 0
+
+
+def test_exclusion_of_a_link_and_of_a_pair(full_robot, environment):
+    model = ClearanceModel(full_robot, environment, exclude=["ee", ("ee_link", PIPE)])
+    c = model.distances(full_robot.q0)
+    assert not any(g == "ee_0" for g, _ in model.pairs)
+    assert "ee" not in c.per_link
+    assert ("ee_link_0", PIPE) not in c.per_pair
+    assert ("ee_link_0", "inlet_0") in c.per_pair
+    # dh_0 and cell_1 are no longer excluded when an explicit list is given
+    assert ("cell_1_0", PIPE) in c.per_pair
+
+
+def test_alternative_variant_without_rail(alternative_robot):
+    """The alternative part alone has no rail ring, and its cell_1 is a snake cell, not the
+    carriage: no default exclusions."""
+    model = ClearanceModel(alternative_robot, Environment(R))
+    assert model.excluded == frozenset()
+    assert ("cell_1_0", PIPE) in model.pairs
+    assert np.isfinite(model.distance(alternative_robot.q0))
+
+
+def test_failed_query_is_recomputed(full_robot, environment):
+    """A pair whose coal result is absurd is recomputed from scratch (coal.distance)."""
+    model = ClearanceModel(full_robot, environment)
+    values = model._compute(full_robot.q0)
+    for k in (0, len(values) // 2, len(values) - 1):
+        assert model._recompute(k) == pytest.approx(values[k], abs=1e-5)
+
+
+# -- bad input -------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("args", "kwargs", "match"),
+    [
+        ((-0.2,), {}, "pipe_radius"),
+        ((math.nan,), {}, "pipe_radius"),
+        (("0.2",), {}, "pipe_radius"),
+        ((True,), {}, "pipe_radius"),
+        ((R, [Inlet(0.0, 0.0, 0.3)]), {}, r"inlets\[0\].radius"),
+        ((R, [object()]), {}, r"inlets\[0\]"),
+        ((R, Inlet(0.0, 0.0, 0.1)), {}, "sequence"),
+        ((R,), {"pipe_length": 0.0}, "pipe_length"),
+        ((R,), {"pipe_length": math.inf}, "pipe_length"),
+        ((R,), {"inlet_height": -1.0}, "inlet_height"),
+    ],
+)
+def test_environment_bad_input(args, kwargs, match):
+    with pytest.raises(robin_pin.ParameterError, match=match):
+        Environment(*args, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"l": math.nan, "z": 0.0, "radius": 0.1}, "inlet l"),
+        ({"l": 0.0, "z": math.inf, "radius": 0.1}, "inlet z"),
+        ({"l": 0.0, "z": 0.0, "radius": 0.0}, "inlet radius"),
+        ({"l": 0.0, "z": 0.0, "radius": 0.1, "height": -0.1}, "inlet height"),
+        ({"l": "0", "z": 0.0, "radius": 0.1}, "inlet l"),
+    ],
+)
+def test_inlet_bad_input(kwargs, match):
+    with pytest.raises(robin_pin.ParameterError, match=match):
+        Inlet(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("exclude", "match"),
+    [
+        (["no_such_link"], "no_such_link"),
+        ([("ee", "no_such_object")], "no_such_object"),
+        ("ee", "did you mean"),
+        ([42], "link name or a"),
+        ([("ee", "pipe", "x")], "link name or a"),
+    ],
+)
+def test_exclude_bad_input(full_robot, environment, exclude, match):
+    with pytest.raises(robin_pin.ParameterError, match=match):
+        ClearanceModel(full_robot, environment, exclude=exclude)
+
+
+def test_exclude_everything_is_an_error(full_robot, environment):
+    links = list(dict.fromkeys(ClearanceModel(full_robot, environment).links))
+    with pytest.raises(robin_pin.ParameterError, match="nothing to compute"):
+        ClearanceModel(full_robot, environment, exclude=links)
+
+
+def test_model_bad_input(full_robot, environment):
+    with pytest.raises(robin_pin.ParameterError, match="RobotWrapper"):
+        ClearanceModel(full_robot.model, environment)
+    with pytest.raises(robin_pin.ParameterError, match="Environment"):
+        ClearanceModel(full_robot, R)
+    model = ClearanceModel(full_robot, environment)
+    with pytest.raises(robin_pin.ConfigurationError, match="shape"):
+        model.distances(np.zeros(12))
+    q = full_robot.q0.copy()
+    q[3] = math.nan
+    with pytest.raises(robin_pin.ConfigurationError, match=r"q\[3\]"):
+        model.distances(q)
+    with pytest.raises(robin_pin.ParameterError, match="shape"):
+        model.along(np.zeros((3, 12)))
+    with pytest.raises(robin_pin.ParameterError, match="unknown object"):
+        model.along([full_robot.q0]).to("nothing")
+    with pytest.raises(robin_pin.ParameterError, match="no distances"):
+        model.distances(full_robot.q0).closest_to("nothing")
+
+
+# -- the report script -----------------------------------------------------------------------------
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("clearance_report", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_report_script_on_seed(tmp_path, capsys):
+    script = _script()
+    assert script.main(["--scenario", "seed", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "smallest 3D clearance" in out and "inlet_1" in out
+    for name in ("trajectory.csv", "clearance.csv", "report.txt"):
+        assert (tmp_path / name).is_file()
+    rows = (tmp_path / "clearance.csv").read_text().splitlines()
+    scenario = robin_pin.load_scenario("seed")
+    assert len(rows) == 1 + round(scenario.duration / scenario.dt) + 1
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--scenario", "no_such_scenario"], "no_such_scenario"),
+        (["--scenario", "seed", "--inlet-height", "-1"], "--inlet-height"),
+        (["--scenario", "seed", "--pipe-length", "nan"], "--pipe-length"),
+        ([], "--scenario"),
+    ],
+)
+def test_report_script_bad_input(argv, message, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        _script().main(argv)
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_report_script_out_is_a_file(tmp_path, capsys):
+    file = tmp_path / "taken"
+    file.write_text("")
+    with pytest.raises(SystemExit) as exit_info:
+        _script().main(["--scenario", "seed", "--out", str(file)])
+    assert exit_info.value.code == 2
+    assert "not a folder" in capsys.readouterr().err
+
+
+def test_dense_scenario_is_shipped_and_starts_clear():
+    """dense: five inlets, two of them r/R = 0.6; the start pose is clear of all of them
+    in the developed view and in 3D."""
+    scenario = robin_pin.load_scenario("dense")
+    ratios = sorted(o.radius / scenario.pipe_radius for o in scenario.obstacles)
+    assert len(ratios) == 5 and ratios[-1] == pytest.approx(0.6, abs=1e-3)
+    robot = scenario.load_robot()
+    q = scenario.start_configuration(robot)
+    assert scenario.controller(robot).objective_terms(q).min_clearance > 0
+    c = ClearanceModel(robot, Environment.from_scenario(scenario)).distances(q)
+    assert c.inlet_distance > 0

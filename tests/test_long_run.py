@@ -1,0 +1,93 @@
+"""A long JOG (issue 6): 100 000 steps of 4 ms, minutes of operation, without drift.
+
+The probe is jogged round a square in the developed view, 1 s per side (l, z, -l, -z at
+2 cm/s), 99 times, then held for 4 s; h and alpha are never jogged. At the end:
+
+- the coordinates that were never jogged (h, alpha) are within 1e-6 of their start values;
+- the jogged ones (l, z) are where the command put them (back at the start) up to the
+  integration error of the command. A jogged coordinate is not fed back (its reference
+  slides with it), so what the explicit Euler step loses on each jogged step stays; and
+  when a coordinate is released, the controller may hold it a little off where it is (one
+  step back, in the first version of the controller); while it is held and another one
+  is jogged, it lags its reference by the tracking error of the feedback, and is jogged
+  again from there. All are measured as they happen: the loss on each jogged step
+  (|dx - xdot dt|, checked to be second order: a small fraction of the step), the error
+  reported on the first held step after a release (at most one step) and the one on the
+  last held step before the coordinate is jogged again (at most 1e-6). The end error
+  must be exactly what they add up to, to 1e-6: the held phases, the null-space motion
+  and the seam add nothing else.
+
+About 40-50 s (the step takes about 400-500 us with the null-space term).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import robin_pin
+
+DT = 0.004
+STEPS = 100_000
+SIDE = 250  # steps per side of the square, 1 s
+SPEED = 0.02  # m/s
+HOLD = 1_000  # the last 4 s: nothing jogged
+
+
+def test_hundred_thousand_steps_do_not_drift(full_robot):
+    scenario = robin_pin.load_scenario("seed")
+    controller = robin_pin.JogController(
+        full_robot, scenario.pipe_radius, **scenario.controller_options
+    )
+    sides = np.array(
+        [[SPEED, 0, 0, 0], [0, SPEED, 0, 0], [-SPEED, 0, 0, 0], [0, -SPEED, 0, 0]], float
+    )
+    hold = np.zeros(4)
+    q = full_robot.q0.copy()
+    first = None
+    commanded = np.zeros(4)
+    loss = np.zeros(4)  # signed sum over jogged steps of dx - xdot dt
+    released = np.zeros(4)  # signed sum of the errors on the first held step after a jog
+    resumed = np.zeros(4)  # signed sum of the errors on the last held step before a jog
+    worst_lag = 0.0  # largest |error| on the last held step before a jog
+    worst_loss = 0.0  # largest |dx - xdot dt| / (|xdot| dt) of a jogged coordinate
+    worst_release = 0.0  # largest |error| / (|xdot| dt) on a release
+    previous_x, previous_xdot, previous_error = None, np.zeros(4), np.zeros(4)
+    for k in range(STEPS):
+        xdot = sides[(k // SIDE) % 4] if k < STEPS - HOLD else hold
+        step = controller.step(q, xdot, DT)
+        if first is None:
+            first = step.x.copy()
+        if previous_x is not None:
+            jogged = previous_xdot != 0.0
+            miss = step.x - previous_x - previous_xdot * DT
+            loss[jogged] += miss[jogged]
+            if jogged.any():
+                worst_loss = max(worst_loss, float(np.max(np.abs(miss[jogged]))) / (SPEED * DT))
+        release = (previous_xdot != 0.0) & (xdot == 0.0)
+        released[release] += step.error[release]
+        if release.any():
+            worst_release = max(worst_release, float(np.max(np.abs(step.error[release]))))
+        resume = (previous_xdot == 0.0) & (xdot != 0.0) & (k > 0)
+        resumed[resume] += previous_error[resume]
+        if resume.any():
+            worst_lag = max(worst_lag, float(np.max(np.abs(previous_error[resume]))))
+        commanded += xdot * DT
+        previous_x, previous_xdot, previous_error = step.x, xdot, step.error
+        q = step.q
+    last = controller.task_coordinates(q, previous=previous_x)
+
+    assert np.all(np.isfinite(q))
+    assert np.all(q >= controller.lower) and np.all(q <= controller.upper)
+    # never jogged: h and alpha back within 1e-6 (held by feedback for 400 s)
+    np.testing.assert_allclose(last[2:], first[2:], rtol=0, atol=1e-6)
+    # jogged: the explicit Euler step is second order, a small part of each step, and a
+    # release holds the coordinate at most one step off
+    assert worst_loss < 5e-4, worst_loss
+    assert worst_release <= SPEED * DT * (1 + 1e-3), worst_release
+    assert worst_lag <= 1e-6, worst_lag
+    assert np.all(np.abs(commanded[:2]) < 1e-9)  # the script closes the square
+    # the end error of l and z is what the jogged steps lost, the releases left and the
+    # held coordinates lagged (and still lag, after the last hold: previous_error)
+    end_error = last[:2] - (first[:2] + commanded[:2])
+    accounted = loss + released - resumed - previous_error
+    np.testing.assert_allclose(end_error, accounted[:2], rtol=0, atol=1e-6)
