@@ -553,14 +553,18 @@ def summarize(results: dict) -> dict:
         b = _median(results, f"baseline.{base}")
         if step is not None and b is not None:
             summary[f"step_over_{base}"] = step / b
-    obstacles = {n: _median(results, f"obstacles.{n}") for n in OBSTACLE_COUNTS}
-    if obstacles[0] is not None and obstacles[128] is not None:
-        summary["us_per_obstacle_0_to_128"] = (obstacles[128] - obstacles[0]) / 128
-    if obstacles[32] is not None and obstacles[128] is not None:
-        summary["us_per_obstacle_32_to_128"] = (obstacles[128] - obstacles[32]) / 96
-    dof = {7 + 2 * c: _median(results, f"dof.{7 + 2 * c}") for c in CELLS}
-    if dof[13] is not None and dof[43] is not None:
-        summary["dof_exponent_13_to_43"] = math.log(dof[43] / dof[13]) / math.log(43 / 13)
+    for stat in ("median", "min"):  # the minima resist other processes sharing the CPUs
+        key = f"{stat}_us"
+        obstacles = {n: results.get(f"obstacles.{n}", {}).get(key) for n in OBSTACLE_COUNTS}
+        if obstacles[0] is not None and obstacles[128] is not None:
+            summary[f"us_per_obstacle_0_to_128_{stat}"] = (obstacles[128] - obstacles[0]) / 128
+        if obstacles[32] is not None and obstacles[128] is not None:
+            summary[f"us_per_obstacle_32_to_128_{stat}"] = (obstacles[128] - obstacles[32]) / 96
+        dof = {7 + 2 * c: results.get(f"dof.{7 + 2 * c}", {}).get(key) for c in CELLS}
+        if dof[13] is not None and dof[43] is not None:
+            summary[f"dof_exponent_13_to_43_{stat}"] = math.log(dof[43] / dof[13]) / math.log(
+                43 / 13
+            )
     return summary
 
 
@@ -623,15 +627,19 @@ def table(results: dict, summary: dict) -> str:
         lines.append(f"step is {1 / summary['step_over_matlab']:.1f}x faster than matlab-style")
     if "step_over_pink" in summary:
         lines.append(f"step costs {summary['step_over_pink']:.2f} of one pink step")
-    if "us_per_obstacle_0_to_128" in summary:
-        lines.append(
-            f"cost per obstacle: {summary['us_per_obstacle_0_to_128']:.2f} us (0 -> 128), "
-            f"{summary.get('us_per_obstacle_32_to_128', math.nan):.2f} us (32 -> 128)"
-        )
-    if "dof_exponent_13_to_43" in summary:
-        lines.append(
-            f"step cost ~ DoF^{summary['dof_exponent_13_to_43']:.2f} from 13 to 43 DoF (1 = linear)"
-        )
+    for stat in ("median", "min"):
+        if f"us_per_obstacle_0_to_128_{stat}" in summary:
+            lines.append(
+                f"cost per obstacle ({stat}s): "
+                f"{summary[f'us_per_obstacle_0_to_128_{stat}']:.2f} us (0 -> 128), "
+                f"{summary.get(f'us_per_obstacle_32_to_128_{stat}', math.nan):.2f} us (32 -> 128)"
+            )
+    for stat in ("median", "min"):
+        if f"dof_exponent_13_to_43_{stat}" in summary:
+            lines.append(
+                f"step cost ~ DoF^{summary[f'dof_exponent_13_to_43_{stat}']:.2f} from 13 to 43 "
+                f"DoF ({stat}s; 1 = linear)"
+            )
     return "\n".join(lines)
 
 
