@@ -278,7 +278,7 @@ def segment_minimum(
 class InletTerms:
     """The proposed obstacle terms of one inlet for P extremal points (reference for an
     ``InletObstacle`` in the Objective, eq. 25/27 with the exact envelope in place of the
-    circle).
+    circle, in the Objective's penalty form).
 
     ``w1``, ``w3`` [-]: the point and link terms; ``gradient`` (P, 3): d(w1 + w3)/d(l, z, h)
     of each point (h does not enter: the surface envelope); ``point_clearance`` (P,) and
@@ -294,6 +294,22 @@ class InletTerms:
     k: np.ndarray
 
 
+def penalty(s2: np.ndarray, r: float, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """f(s^2) and df/d(s^2) of the Objective's obstacle terms, with s^2 in place of d^2.
+
+    ``margin = 0``: the report's f = s^2 - r^2 inside (s < r), 0 outside; ``margin = m > 0``:
+    the C^1 form f = -(r_m^2 - s^2)^2 / (r_m^2 - r^2) inside r_m = r + m, 0 outside.
+    """
+    s2 = np.asarray(s2, dtype=float)
+    reach2 = (r + margin) ** 2
+    on = s2 < reach2
+    if margin == 0.0:
+        return np.where(on, s2 - r**2, 0.0), on.astype(float)
+    span = reach2 - r**2
+    gap = np.where(on, reach2 - s2, 0.0)
+    return -(gap**2) / span, 2.0 * gap / span
+
+
 def inlet_terms(
     points: object,
     l0: float,
@@ -307,14 +323,17 @@ def inlet_terms(
 ) -> InletTerms:
     """w1 and w3 of one inlet with the exact envelope (the math proposed for the Objective).
 
-    ``points`` (P, 3): (l, z, h) of the extremal points [m]. With g_m = s^2 - (r + m)^2:
+    ``points`` (P, 3): (l, z, h) of the extremal points [m]. With s^2 the squared distance
+    from the branch axis on the surface (:func:`envelope` + r^2) and f the penalty
+    (:func:`penalty`, as the Objective's circles with d^2 -> s^2):
 
-    - w1 = sum_i 1/2 w k1_i g_m(P_i) where g_m(P_i) < 0;
-    - w3 = sum_i 1/2 w k1_i g_m(X_i) where 0 < k_i < 1 and g_m(X_i) < 0, X_i the minimiser
-      of g_m on the segment P_i P_{i+1} (l the short way round);
-    - d w1 / d P_i = 1/2 w k1_i grad g(P_i); d w3 / d P_i = 1/2 w k1_i (1 - k_i) grad g(X_i),
-      d w3 / d P_{i+1} = 1/2 w k1_i k_i grad g(X_i) (envelope theorem), grad g from
-      :func:`envelope`: (R sin 2u [cos u >= 0], 2 (z - z0)).
+    - w1 = sum_i 1/2 w k1_i f(s^2(P_i));
+    - w3 = sum_i 1/2 w k1_i f(s^2(X_i)) where 0 < k_i < 1, X_i = P_i + k_i (P_{i+1} - P_i)
+      the minimiser of s^2 on the segment (l the short way round; f is increasing in s^2,
+      so it also minimises f);
+    - d w1 / d P_i = 1/2 w k1_i f'(s^2) grad s^2(P_i); d w3 / d P_i = 1/2 w k1_i f'(s^2)
+      (1 - k_i) grad s^2(X_i), d w3 / d P_{i+1} = 1/2 w k1_i f'(s^2) k_i grad s^2(X_i)
+      (envelope theorem), grad s^2 = (R sin 2u [cos u >= 0], 2 (z - z0)) in (l, z).
 
     Chain with d(l, z, h)/dq of the points (robin_pin.developed_view.point_gradient @ J) for
     dw/dq. ``r + margin`` must not exceed R.
@@ -327,25 +346,28 @@ def inlet_terms(
     k1 = np.broadcast_to(_finite_array("point_weights", point_weights), (count,))
     reach = _inlet_radius(r + margin, R)
     value, grad = envelope(points[:, 0], points[:, 1], l0, z0, reach, R)
-    on = value < 0.0
-    w1 = 0.5 * weight * float(np.sum(np.where(on, k1 * value, 0.0)))
+    s2 = value + reach**2
+    f, fp = penalty(s2, r, margin)
+    w1 = 0.5 * weight * float(k1 @ f)
     gradient = np.zeros((count, 3))
-    gradient[:, :2] = np.where(on[:, None], 0.5 * weight * k1[:, None] * grad[:, :2], 0.0)
+    gradient[:, :2] = (0.5 * weight * k1 * fp)[:, None] * grad[:, :2]
     w3 = 0.0
     ks, link = np.zeros(max(count - 1, 0)), np.zeros(max(count - 1, 0))
     for i in range(count - 1):
         m = segment_minimum(points[i, :2], points[i + 1, :2], l0, z0, reach, R)
         ks[i] = m.k
-        link[i] = math.sqrt(max(m.value + reach**2, 0.0)) - r
-        if m.interior and m.value < 0.0:
-            w3 += 0.5 * weight * k1[i] * m.value
-            gradient[i, :2] += 0.5 * weight * k1[i] * m.gradient0
-            gradient[i + 1, :2] += 0.5 * weight * k1[i] * m.gradient1
+        link_s2 = m.value + reach**2
+        link[i] = math.sqrt(max(link_s2, 0.0)) - r
+        if m.interior:
+            f3, fp3 = (float(v) for v in penalty(link_s2, r, margin))
+            w3 += 0.5 * weight * k1[i] * f3
+            gradient[i, :2] += 0.5 * weight * k1[i] * fp3 * m.gradient0
+            gradient[i + 1, :2] += 0.5 * weight * k1[i] * fp3 * m.gradient1
     return InletTerms(
         w1=w1,
         w3=w3,
         gradient=gradient,
-        point_clearance=np.sqrt(np.maximum(value + reach**2, 0.0)) - r,
+        point_clearance=np.sqrt(np.maximum(s2, 0.0)) - r,
         link_clearance=link,
         k=ks,
     )
@@ -364,5 +386,6 @@ __all__ = [
     "half_width",
     "inlet_terms",
     "misclassified",
+    "penalty",
     "segment_minimum",
 ]

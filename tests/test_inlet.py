@@ -298,20 +298,41 @@ def test_proposed_terms_gradient_through_the_kinematics(full_robot, rng):
     assert active >= 6
 
 
-def test_proposed_terms_reduce_to_the_circle_for_a_small_inlet():
-    """For r << R the envelope is the circle: near the inlet, w1 and the clearances agree
-    to O((r/R)^2) (far from it the chord s is shorter than the arc: the third point)."""
-    points = np.array([[0.001, 0.002, 0.08], [0.004, -0.001, 0.08], [0.05, 0.05, 0.08]])
+@pytest.mark.parametrize("margin", [0.0, 0.002])
+def test_proposed_terms_reduce_to_the_circle_for_a_small_inlet(margin):
+    """For r << R the envelope is the circle: near the inlet, w1, w3 and the clearances of
+    the proposed terms agree with the Objective's circle to O((d/R)^2), in the report's form
+    (margin 0) and in the C1 margin form (far from the inlet the chord s is shorter than
+    the arc: the third point)."""
+    points = np.array(
+        [[0.001, 0.002, 0.08], [0.004, -0.001, 0.08], [0.0, -0.004, 0.08], [0.05, 0.05, 0.08]]
+    )
     r = 0.005
-    t = inlet.inlet_terms(points, 0.0, 0.0, r, R, margin=0.0)
+    t = inlet.inlet_terms(points, 0.0, 0.0, r, R, margin=margin)
     circle = objective_module.Objective(
-        R, [robin_pin.CircularObstacle(0.0, 0.0, r)], n_points=3, margin=0.0
+        R, [robin_pin.CircularObstacle(0.0, 0.0, r)], n_points=4, margin=margin
     )
     origins = np.array([surface_point(p[0], p[1], p[2]) for p in points])
     terms = circle.terms(origins)
+    assert t.w1 < 0 and t.w3 < 0
     assert t.w1 == pytest.approx(float(terms.w1[0]), rel=1e-3)
-    np.testing.assert_allclose(t.point_clearance[:2], terms.point_clearance[:2, 0], atol=1e-6)
-    assert t.point_clearance[2] < terms.point_clearance[2, 0]
+    assert t.w3 == pytest.approx(float(terms.w3[0]), rel=1e-3)
+    np.testing.assert_allclose(t.point_clearance[:3], terms.point_clearance[:3, 0], atol=1e-6)
+    assert t.point_clearance[3] < terms.point_clearance[3, 0]
+
+
+def test_penalty_is_c1_at_the_margin_circle():
+    r, m = 0.05, 0.02
+    reach2 = (r + m) ** 2
+    for eps in (1e-9, -1e-9):
+        f, fp = inlet.penalty(reach2 + eps, r, m)
+        assert abs(float(f)) < 1e-12 and abs(float(fp)) < 1e-6
+    f, fp = inlet.penalty(r**2, r, m)  # at contact: r^2 - r_m^2, twice the slope
+    assert float(f) == pytest.approx(r**2 - reach2)
+    assert float(fp) == pytest.approx(2.0)
+    value = np.linspace(0.0, reach2 * 1.2, 7)
+    fd = numerical_jacobian(lambda x: inlet.penalty(x, r, m)[0], value, step=1e-9)
+    np.testing.assert_allclose(np.diag(fd), inlet.penalty(value, r, m)[1], atol=1e-5)
 
 
 # -- bad input ----------------------------------------------------------------------------------
