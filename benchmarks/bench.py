@@ -19,12 +19,14 @@ Cases (``--list``):
 - ``part.*``: its pieces, called on the same inputs: Pinocchio kinematics
   (``computeJointJacobians`` + ``updateFramePlacements``, the library calls the controller
   makes), the six frame Jacobians, the controller's own ``_task_frames``, ``_point_data``,
-  the task's ``measure`` and ``jacobian`` (developed view, eq. 19-21),
-  ``objective_function.gradient`` (eq. 24-29) and ``_solve`` (damped inverse, null space,
-  limits), and ``_correct`` where the controller has a Newton corrector. A private seam
-  that is missing is replaced by the equivalent library call and the table says so.
-  ``other`` = step - the sum of the parts (checks, errors, JogStep): an upper bound, since
-  a part timed alone runs on warm caches, faster than inside the step;
+  the task's ``evaluate`` (state and Jacobian) or ``measure`` and ``jacobian`` (developed
+  view, eq. 19-21), ``objective_function.gradient`` (eq. 24-29), ``_solve`` (damped
+  inverse, null space, limits) and ``_correct`` where the controller has a Newton
+  corrector. The parts follow the controller's structure: a private seam that is missing
+  is replaced by the equivalent library call, a part the step does not call is marked
+  "not in the sum", and the table says so. ``other`` = step - the sum of the parts
+  (checks, errors, JogStep): an upper bound, since a part timed alone runs on warm caches,
+  faster than inside the step;
 - ``baseline.matlab``: the report's method in plain numpy (``matlab_style.py``);
 - ``baseline.pink``: ``configuration.update`` + ``FrameTask.set_target`` + one
   ``pink.solve_ik`` (FrameTask on ``ee`` + PostureTask, model limits) on the same robot,
@@ -63,15 +65,13 @@ PARTS = (
     "frame_jacobians",
     "task_frames",
     "point_data",
+    "task_evaluate",
     "measure",
     "dv_jacobian",
     "objective_gradient",
     "solve",
     "correct",
 )
-#: Parts whose sum, subtracted from the step, leaves ``other`` (frame_jacobians overlaps
-#: task_frames + point_data and is not counted).
-STEP_PARTS = tuple(p for p in PARTS if p != "frame_jacobians")
 #: How many inputs of a step case hit each branch (position_limited re-solves).
 FLAGS = ("velocity_scaled", "null_space_scaled", "position_limited", "damped")
 
@@ -244,6 +244,8 @@ def part_case(name, controller, inputs, dt, budget, quick, info):
     jacobians = [controller.task_jacobian(q) for q, _ in inputs]
     gradients = [controller.null_space_gain * controller.objective_gradient(q) for q, _ in inputs]
     info["seam"] = "controller"
+    # counted in the sum of the parts that the step is compared with (see summarize)
+    info["in_step"] = name != "frame_jacobians"
 
     def with_data(method):
         def fn(i):
@@ -293,17 +295,41 @@ def part_case(name, controller, inputs, dt, budget, quick, info):
                 np.array([data.oMf[f].translation for f in point_ids])
                 np.array([pin.getFrameJacobian(model, data, f, LWA)[:3] for f in point_ids])
 
+    elif name == "task_evaluate":
+        if not hasattr(task, "evaluate"):
+            return {"skipped": f"{type(task).__name__} has no evaluate (measure + jacobian)"}
+        info["seam"] = f"{type(task).__name__}.evaluate (state and Jacobian, eq. 19-21)"
+
+        def fn(i):
+            task.evaluate([placements[i]], [frame_jac[i]], None)
+
     elif name == "measure":
-        info["seam"] = f"{type(task).__name__}.measure (developed_view.coordinates)"
+        info["seam"] = f"{type(task).__name__}.measure (eq. 19)"
+        # the step measures through evaluate where the task has it (the corrector measures)
+        info["in_step"] = not hasattr(task, "evaluate")
 
         def fn(i):
             task.measure([placements[i]], None)
 
     elif name == "dv_jacobian":
-        info["seam"] = f"{type(task).__name__}.jacobian (developed_view.jacobian, eq. 21)"
+        info["in_step"] = not hasattr(task, "evaluate")
+        if hasattr(task, "jacobian"):
+            info["seam"] = f"{type(task).__name__}.jacobian (developed_view.jacobian, eq. 21)"
 
-        def fn(i):
-            task.jacobian([placements[i]], [frame_jac[i]])
+            def fn(i):
+                task.jacobian([placements[i]], [frame_jac[i]])
+
+        else:
+            import importlib
+
+            # the module (robin_pin.developed_view is also the name of a function)
+            jacobian = importlib.import_module("robin_pin.developed_view").jacobian
+            info["seam"] = "developed_view.jacobian (eq. 21; the step uses task.evaluate)"
+            radius = controller.radius
+
+            def fn(i):
+                m = placements[i]
+                jacobian(frame_jac[i], m.translation, m.rotation[:, 2], radius)
 
     elif name == "objective_gradient":
         info["seam"] = "JogController.objective_function.gradient"
@@ -334,20 +360,33 @@ def part_case(name, controller, inputs, dt, budget, quick, info):
             return {"skipped": "this JogController has no Newton corrector (_correct)"}
         if not getattr(controller, "corrector", False):
             return {"skipped": "the corrector is off in this controller"}
+        import inspect
+
         info["seam"] = "JogController._correct (private): FK pass + Newton corrections"
+        wanted = list(inspect.signature(controller._correct).parameters)
         prepared = []
         for k, (q, xdot) in enumerate(inputs):
-            qdot, _, damping, limited, *_ = controller._solve(
-                q, jacobians[k], xdot, gradients[k], dt
-            )
+            solution = controller._solve(q, jacobians[k], xdot, gradients[k], dt)
+            if isinstance(solution, tuple):  # (qdot, sigma_min, damping, limited, ...)
+                qdot, damping, limited = solution[0], solution[2], solution[3]
+            else:
+                qdot, damping, limited = solution.qdot, solution.damping, solution.limited
             q_next = np.clip(q + qdot * dt, controller.lower, controller.upper)
-            states = [task.measure([placements[k]], None)]
-            fixed = limited | controller._locked
-            prepared.append((q, q_next, jacobians[k], qdot * dt, states, fixed, damping, dt))
-        try:
-            controller._correct(*prepared[0])
-        except TypeError as error:  # its private signature changed
-            return {"skipped": f"JogController._correct not callable as expected: {error}"}
+            known = {
+                "q": q,
+                "q_next": q_next,
+                "jac": jacobians[k],
+                "dq": qdot * dt,
+                "states": [task.measure([placements[k]], None)],
+                "fixed": limited | controller._locked,
+                "damping": damping,
+                "solution": solution,
+                "dt": dt,
+            }
+            missing = [w for w in wanted if w not in known]
+            if missing:
+                return {"skipped": f"JogController._correct takes unknown {missing}"}
+            prepared.append([known[w] for w in wanted])
 
         def fn(i):
             controller._correct(*prepared[i])
@@ -544,9 +583,9 @@ def summarize(results: dict) -> dict:
     summary: dict = {}
     step = _median(results, "step")
     parts = []
-    for p in STEP_PARTS:  # a part this controller lacks (skipped) costs nothing
+    for p in PARTS:  # a part this controller lacks (skipped) or does not call counts 0
         r = results.get(f"part.{p}", {})
-        parts.append(0.0 if "skipped" in r else r.get("median_us"))
+        parts.append(0.0 if "skipped" in r or not r.get("in_step", True) else r.get("median_us"))
     if step is not None and all(p is not None for p in parts):
         summary["other_us"] = step - sum(parts)
     for base in ("matlab", "pink"):
@@ -618,6 +657,8 @@ def table(results: dict, summary: dict) -> str:
             notes.append(", ".join(hit))
         if "seam" in r:
             notes.append(r["seam"])
+        if name.startswith("part.") and r.get("in_step") is False:
+            notes.append("not in the sum")
         lines.append(
             f"{name:<22}{_fmt(m):>10}{iqr:>16}{p1090:>18}{low:>8}"
             f"{ratios[0]:>8}{ratios[1]:>9}{ratios[2]:>8}  {'; '.join(notes)}"

@@ -14,6 +14,10 @@ Pinocchio: per step
 5. the objective gradient of eq. (23)-(29) with Python loops over points and obstacles;
 6. the null-space term of eq. (11): ``qdot = J^+ xdot + (I - J^+ J) k0 dw/dq``.
 
+The obstacle terms follow :class:`robin_pin.Objective`: with ``margin=0`` the report's
+``1/2 w k1 (d^2 - r^2)`` inside the circle; with a margin m > 0 the C1 form that starts at
+r_m = r + m, ``-1/2 w k1 (r_m^2 - d^2)^2 / (r_m^2 - r^2)`` (zero with zero slope at r_m).
+
 It has no damping, no joint limits and no error feedback: with those inactive (and the
 controller's ``feedback_gain=0``) its ``qdot`` equals :class:`robin_pin.JogController`'s,
 which ``tests/test_benchmarks.py`` checks. Everything is re-derived here from the report and
@@ -199,8 +203,10 @@ class MatlabStyleJog:
             for i in range(P):
                 dl = wrap(F[i][0] - l_j, R)
                 dz = F[i][1] - z_j
-                if dl * dl + dz * dz < reach2:
-                    grad = grad + w_j * self.k1[i] * (dl * dF[i][0, :] + dz * dF[i][1, :])
+                d2 = dl * dl + dz * dz
+                if d2 < reach2:
+                    s = self.slope(d2, reach2, r_j)
+                    grad = grad + w_j * self.k1[i] * s * (dl * dF[i][0, :] + dz * dF[i][1, :])
             # w3 (eq. 27-29): links whose closest point is on the segment and inside
             for i in range(P - 1):
                 sl = wrap(F[i + 1][0] - F[i][0], R)
@@ -213,10 +219,18 @@ class MatlabStyleJog:
                     continue
                 Xl = al + k * sl
                 Xz = az + k * sz
-                if Xl * Xl + Xz * Xz < reach2:
+                link2 = Xl * Xl + Xz * Xz
+                if link2 < reach2:
+                    s = self.slope(link2, reach2, r_j)
                     dX = (1 - k) * dF[i][0:2, :] + k * dF[i + 1][0:2, :]
-                    grad = grad + w_j * self.k1[i] * (Xl * dX[0, :] + Xz * dX[1, :])
+                    grad = grad + w_j * self.k1[i] * s * (Xl * dX[0, :] + Xz * dX[1, :])
         return grad
+
+    def slope(self, d2, reach2, r):
+        """d f / d(d^2) of an active obstacle term: 1 (report), or the C1 margin form's."""
+        if self.margin == 0.0:
+            return 1.0
+        return 2.0 * (reach2 - d2) / (reach2 - r * r)
 
     # -- the step (eq. 11) --------------------------------------------------------------
     def qdot(self, q, xdot):

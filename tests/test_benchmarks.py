@@ -21,7 +21,7 @@ from robin_pin import CircularObstacle, JogController
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 RADIUS = 0.203
-OPTIONS = {"height_weights": 20.0, "obstacle_weights": 200.0, "margin": 0.02}
+OPTIONS = {"height_weights": 20.0, "obstacle_weights": 200.0}
 
 
 def _matlab_style():
@@ -51,8 +51,8 @@ def obstacles_on_the_arm(robot, q):
     ]
 
 
-@pytest.mark.parametrize("cells", [3, 6])
-def test_matlab_style_baseline_gives_the_controller_qdot(cells, rng):
+@pytest.mark.parametrize(("cells", "margin"), [(3, 0.02), (3, 0.0), (6, 0.02)])
+def test_matlab_style_baseline_gives_the_controller_qdot(cells, margin, rng):
     # velocity limits far away and a tiny dt: no damping or limit acts, so the controller's
     # qdot is eq. (11) exactly, as the baseline computes it
     fast = {f"{part}_velocity": 1e3 for part in ("rail", "arm", "cell")}
@@ -66,12 +66,9 @@ def test_matlab_style_baseline_gives_the_controller_qdot(cells, rng):
             obstacles = obstacles_on_the_arm(robot, q)
         except robin_pin.SingularityError:
             continue
-        controller = JogController(
-            robot, RADIUS, obstacles, 0.08, null_space_gain=0.7, **OPTIONS, **eq11_options()
-        )
-        baseline = matlab_style.MatlabStyleJog(
-            params, obstacles, 0.08, cells=cells, null_space_gain=0.7, **OPTIONS
-        )
+        options = {"null_space_gain": 0.7, "margin": margin, **OPTIONS}
+        controller = JogController(robot, RADIUS, obstacles, 0.08, **options, **eq11_options())
+        baseline = matlab_style.MatlabStyleJog(params, obstacles, 0.08, cells=cells, **options)
         xdot = rng.normal(0.0, 0.02, 4)
         step = controller.step(q, xdot, 1e-6)
         assert step.damping == 0.0 and step.limited_joints == ()
