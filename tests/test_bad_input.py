@@ -468,8 +468,8 @@ def test_scenario_checks_controller_values_at_load(tmp_path, controller):
 
 @broken(
     "scenario/runs: a segment shorter than dt is silently dropped (round(duration / dt) = 0) "
-    "and one that is not a whole number of steps silently changes its length; require "
-    "duration / dt to be a whole number >= 1"
+    "and one that is not a whole number of steps silently changes its length (1.0 s at "
+    "dt = 0.3 s plays 0.9 s); refuse both (beyond 1 % of the duration)"
 )
 @pytest.mark.parametrize(("duration", "dt"), [("0.001", "0.004"), ("1.0", "0.3")])
 def test_scenario_rejects_a_script_that_does_not_fit_the_time_step(tmp_path, duration, dt):
