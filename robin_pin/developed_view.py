@@ -40,8 +40,8 @@ def check_radius(radius: object) -> float:
 
 
 def _rho(origins: np.ndarray) -> np.ndarray:
-    rho = np.hypot(origins[..., 0], origins[..., 1])
-    if np.any(rho < SINGULAR_TOLERANCE):
+    rho = np.sqrt(origins[..., 0] ** 2 + origins[..., 1] ** 2)
+    if rho.size and rho.min() < SINGULAR_TOLERANCE:
         index = int(np.argmin(rho))
         raise SingularityError(
             f"point {index} at {origins.reshape(-1, 3)[index].tolist()} lies on the pipe axis "
@@ -64,11 +64,11 @@ def wrap_l(dl: np.ndarray | float, radius: float) -> np.ndarray:
 
 def point_coordinates(origins: np.ndarray, radius: float) -> np.ndarray:
     """(l, z, h) of points, shape ``(..., 3)`` from origins ``(..., 3)`` in frame 0 [m]."""
-    rho = _rho(origins)
-    return np.stack(
-        [radius * np.arctan2(origins[..., 1], origins[..., 0]), origins[..., 2], rho - radius],
-        axis=-1,
-    )
+    out = np.empty(origins.shape)
+    out[..., 0] = radius * np.arctan2(origins[..., 1], origins[..., 0])
+    out[..., 1] = origins[..., 2]
+    out[..., 2] = _rho(origins) - radius
+    return out
 
 
 def point_gradient(origins: np.ndarray, radius: float) -> np.ndarray:

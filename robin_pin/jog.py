@@ -358,23 +358,33 @@ class JogController:
         reused, so each one gains a factor ~|dq|). A correction that would cross a position
         or velocity limit is not applied."""
         model, data = self.model, self.data
-        free, jf, inverse = solution.free, jac[:, solution.free], solution.inverse
+        free, inverse = solution.free, solution.inverse
+        all_free = free.all()
+        jf = jac if all_free else jac[:, free]
         goal = jac @ dq
         for _ in range(CORRECTOR_ITERATIONS):
             pin.forwardKinematics(model, data, q_next)
             placements = [pin.updateFramePlacement(model, data, i) for i in self._frame_ids]
             moved = self._measure(placements, states)
-            residual = goal + np.concatenate(
-                [task.error(a, b) for task, a, b in zip(self.tasks, states, moved, strict=True)]
-            )
-            corrected = q_next.copy()
-            corrected[free] += jf.T @ (inverse @ residual)
-            inside = np.all(corrected <= self.upper) and np.all(corrected >= self.lower)
-            if not (inside and np.all(np.abs(corrected - q) <= self.velocity_limit * dt)):
+            errors = [
+                task.error(a, b) for task, a, b in zip(self.tasks, states, moved, strict=True)
+            ]
+            residual = goal + (errors[0] if len(errors) == 1 else np.concatenate(errors))
+            change = jf.T @ (inverse @ residual)
+            if all_free:
+                corrected = q_next + change
+            else:
+                corrected = q_next.copy()
+                corrected[free] += change
+            step = np.abs(corrected - q)
+            if (
+                (corrected > self.upper).any()
+                or (corrected < self.lower).any()
+                or (step > self.velocity_limit * dt).any()
+            ):
                 return q_next
-            small = np.max(np.abs(corrected - q_next)) <= 1e-8
             q_next = corrected
-            if small:
+            if np.abs(change).max() <= 1e-8:
                 break
         return q_next
 
@@ -406,25 +416,34 @@ class JogController:
         vmax = self.velocity_limit * VELOCITY_HEADROOM
         for _ in range(n + 1):
             free = ~fixed
-            jf = jac[:, free] if fixed.any() else jac
-            inverse, sigma_min, damping = self._damped_inverse(jf)
-            task = np.zeros(n)
-            task[free] = jf.T @ (inverse @ (command - jac[:, fixed] @ qdot[fixed]))
-            task[fixed] = qdot[fixed]
+            if fixed.any():
+                jf = jac[:, free]
+                inverse, sigma_min, damping = self._damped_inverse(jf)
+                task = np.zeros(n)
+                task[free] = jf.T @ (inverse @ (command - jac[:, fixed] @ qdot[fixed]))
+                task[fixed] = qdot[fixed]
+            else:
+                jf = jac
+                inverse, sigma_min, damping = self._damped_inverse(jf)
+                task = jf.T @ (inverse @ command)
             scale = min(1.0, float(np.min(vmax / np.maximum(np.abs(task), 1e-300))))
-            task *= scale
+            if scale < 1.0:
+                task *= scale
             beta = 0.0
             qdot = task
             if gradient is not None:
-                g = gradient[free]
-                null = np.zeros(n)
-                null[free] = g - jf.T @ (inverse @ (jf @ g))
+                if fixed.any():
+                    null = np.where(free, gradient, 0.0)
+                    null[free] -= jf.T @ (inverse @ (jf @ gradient[free]))
+                else:
+                    null = gradient - jf.T @ (inverse @ (jf @ gradient))
                 beta = _largest_share(task, null, vmax)
                 qdot = task + beta * null
             q_next = q + qdot * dt
-            over = free & ((q_next > self.upper) | (q_next < self.lower))
+            over = (q_next > self.upper) | (q_next < self.lower)
             if not over.any():
                 break
+            over &= free
             qdot[over] = (np.clip(q_next[over], self.lower[over], self.upper[over]) - q[over]) / dt
             fixed |= over
             limited |= over

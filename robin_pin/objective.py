@@ -136,6 +136,8 @@ class Objective:
         self._r2 = self._radii**2
         self._reach2 = (self._radii + self.margin) ** 2
         self._span = self._reach2 - self._r2
+        # w_j k1_i of the points (P) then of the links (P - 1): shape (m, 2 P - 1)
+        self._weight = self._w * np.concatenate([self.obstacle_weights, self.obstacle_weights[:-1]])
 
     def _penalty(self, d2: np.ndarray, on: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """f(d^2) of one point/link and obstacle and df/d(d^2), zero where not ``on``."""
@@ -145,49 +147,50 @@ class Objective:
         return -(gap**2) / self._span, 2.0 * gap / self._span
 
     def _evaluate(self, origins: np.ndarray):
-        """Points (P, 3), terms and dw/d(l, z, h) (P, 3) at extremal-point origins (P, 3)."""
+        """Points (P, 3), w2, w1 (m,), w3 (m,), dw/d(l, z, h) (P, 3) and the squared distances
+        (m, 2 P - 1) of the points then the links to the obstacle centres."""
         points = point_coordinates(origins, self.radius)  # (P, 3)
-        l, z, h = points[:, 0], points[:, 1], points[:, 2]
+        count = len(points)
         dw = np.zeros_like(points)
-        dw[:, 2] = self.height_weights * (self.h_star - h)
-        w2 = -0.5 * float(dw[:, 2] @ (self.h_star - h))
+        dh = self.h_star - points[:, 2]
+        dw[:, 2] = self.height_weights * dh
+        w2 = -0.5 * float(dw[:, 2] @ dh)
         if not self.obstacles:
-            empty = np.zeros((len(points), 0))
-            return points, w2, np.zeros(0), np.zeros(0), empty, empty[:-1], dw
+            return points, w2, np.zeros(0), np.zeros(0), dw, np.zeros((0, 2 * count - 1))
         period = 2.0 * math.pi * self.radius
         half = 0.5 * period
-        # obstacle-relative positions (m, P), l the short way round the pipe
-        dl = (l - self._centres[:, :1] + half) % period - half
-        dz = z - self._centres[:, 1:]
-        d2 = dl * dl + dz * dz
-        f, fp = self._penalty(d2, d2 < self._reach2)
-        coef = self._w * fp * self.obstacle_weights  # (m, P)
-        w1 = 0.5 * self._w[:, 0] * (f @ self.obstacle_weights)
-        dw[:, 0] += (coef * dl).sum(axis=0)
-        dw[:, 1] += (coef * dz).sum(axis=0)
+        # points relative to each obstacle centre (m, P, 2), l the short way round the pipe
+        rel = points[None, :, :2] - self._centres[:, None, :]
+        rel[..., 0] = (rel[..., 0] + half) % period - half
         # link i from point i to i + 1, its end written next to its start (no seam jump)
-        sl = (l[1:] - l[:-1] + half) % period - half
-        sz = z[1:] - z[:-1]
-        seg2 = sl * sl + sz * sz
-        al, az = dl[:, :-1], dz[:, :-1]
-        k = -(al * sl + az * sz) / np.where(seg2 > 0.0, seg2, np.inf)  # (m, P - 1)
+        seg = points[1:, :2] - points[:-1, :2]
+        seg[:, 0] = (seg[:, 0] + half) % period - half
+        seg2 = seg[:, 0] ** 2 + seg[:, 1] ** 2
+        start = rel[:, :-1]
+        along = start[..., 0] * seg[:, 0] + start[..., 1] * seg[:, 1]
+        k = -along / np.where(seg2 > 0.0, seg2, np.inf)
         kc = np.minimum(np.maximum(k, 0.0), 1.0)
-        cl, cz = al + kc * sl, az + kc * sz  # closest point, relative to S_j
-        link_d2 = cl * cl + cz * cz
-        f3, fp3 = self._penalty(link_d2, (link_d2 < self._reach2) & (k >= 0.0) & (k <= 1.0))
-        lcoef = self._w * fp3 * self.obstacle_weights[:-1]
-        w3 = 0.5 * self._w[:, 0] * (f3 @ self.obstacle_weights[:-1])
-        start, end = lcoef - lcoef * kc, lcoef * kc
-        dw[:-1, 0] += (start * cl).sum(axis=0)
-        dw[:-1, 1] += (start * cz).sum(axis=0)
-        dw[1:, 0] += (end * cl).sum(axis=0)
-        dw[1:, 1] += (end * cz).sum(axis=0)
-        radii = self._radii
-        return points, w2, w1, w3, (np.sqrt(d2) - radii).T, (np.sqrt(link_d2) - radii).T, dw
+        # closest points of the points (themselves) and of the links: (m, 2 P - 1, 2)
+        closest = np.concatenate([rel, start + kc[..., None] * seg], axis=1)
+        d2 = closest[..., 0] ** 2 + closest[..., 1] ** 2
+        on = d2 < self._reach2
+        on[:, count:] &= (k >= 0.0) & (k <= 1.0)
+        f, fp = self._penalty(d2, on)
+        wf = self._weight * f
+        push = (self._weight * fp)[..., None] * closest  # dw / d(closest point)
+        links = push[:, count:]
+        dw[:, :2] += push[:, :count].sum(axis=0)
+        towards_end = links * kc[..., None]
+        dw[:-1, :2] += (links - towards_end).sum(axis=0)
+        dw[1:, :2] += towards_end.sum(axis=0)
+        w1, w3 = 0.5 * wf[:, :count].sum(axis=1), 0.5 * wf[:, count:].sum(axis=1)
+        return points, w2, w1, w3, dw, d2
 
     def terms(self, origins: np.ndarray) -> ObjectiveTerms:
         """The value and parts of w for points with ``origins`` (P, 3) in frame 0 [m]."""
-        points, w2, w1, w3, point_clearance, link_clearance, _ = self._evaluate(origins)
+        points, w2, w1, w3, _, d2 = self._evaluate(origins)
+        clearance = (np.sqrt(d2) - self._radii).T  # (2 P - 1, m)
+        count = len(points)
         return ObjectiveTerms(
             value=float(w2 + w1.sum() + w3.sum()),
             w1=w1,
@@ -195,8 +198,8 @@ class Objective:
             w3=w3,
             points=points,
             heights=points[:, 2],
-            point_clearance=point_clearance,
-            link_clearance=link_clearance,
+            point_clearance=clearance[:count],
+            link_clearance=clearance[count:],
         )
 
     def value(self, origins: np.ndarray) -> float:
@@ -206,8 +209,7 @@ class Objective:
     def gradient(self, origins: np.ndarray, linear_jacobians: np.ndarray) -> np.ndarray:
         """dw/dq (n,) from origins (P, 3) and the linear parts (P, 3, n) of their frame
         Jacobians in frame 0 (eq. 24, 26, 28, 29)."""
-        evaluated = self._evaluate(origins)
-        points, dw = evaluated[0], evaluated[-1]
+        points, _, _, _, dw, _ = self._evaluate(origins)
         # chain rule through d(l, z, h)/dO of each point (eq. 29), then one product with J
         x, y = origins[:, 0], origins[:, 1]
         rho = points[:, 2] + self.radius
