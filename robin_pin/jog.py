@@ -107,7 +107,10 @@ class JogController:
     never move; ``optimize`` switches the null-space term; ``corrector`` adds one Newton
     correction at the next configuration (one more forward-kinematics pass) so that the
     task moves as commanded to second order in the step (a pure null-space step then
-    leaves the task coordinates still to ~1e-12 instead of O(|qdot dt|^2)).
+    leaves the task coordinates still to ~1e-12 instead of O(|qdot dt|^2));
+    ``joint_limit_gain`` k_q adds the joint-centring term -1/2 k_q sum ((q_i - m_i) / h_i)^2
+    (m_i, h_i the middle and half range of joint i) to w in the null space (0: off, as in the
+    report; useful for long paths that would park a joint on its limit).
     """
 
     def __init__(
@@ -130,6 +133,7 @@ class JogController:
         locked_joints: Sequence[str] = (),
         optimize: bool = True,
         corrector: bool = True,
+        joint_limit_gain: float = 0.0,
     ) -> None:
         model = robot.model if isinstance(robot, pin.RobotWrapper) else robot
         if not isinstance(model, pin.Model):
@@ -166,6 +170,7 @@ class JogController:
         self.max_damping = _positive("max_damping", max_damping, zero=True)
         self.optimize = bool(optimize)
         self.corrector = bool(corrector)
+        self.joint_limit_gain = _positive("joint_limit_gain", joint_limit_gain, zero=True)
         joint_names = list(model.names)[1:]
         self.joint_names = tuple(joint_names)
         self._locked = np.zeros(model.nv, dtype=bool)
@@ -186,6 +191,8 @@ class JogController:
             raise ParameterError(f"model {model.name!r} has non-finite joint position limits")
         if not np.all(self.velocity_limit > 0) or not np.all(np.isfinite(self.velocity_limit)):
             raise ParameterError(f"model {model.name!r} needs finite, positive velocity limits")
+        self._middle = 0.5 * (self.upper + self.lower)
+        self._half_range2 = (0.5 * (self.upper - self.lower)) ** 2
         self.reset()
 
     # -- state ---------------------------------------------------------------------------
@@ -327,6 +334,9 @@ class JogController:
             gradient = self.null_space_gain * self.objective_function.gradient(*self._point_data())
         else:
             gradient = None
+        if self.optimize and self.joint_limit_gain > 0.0:
+            centring = -self.joint_limit_gain * (q - self._middle) / self._half_range2
+            gradient = centring if gradient is None else gradient + centring
         solution = self._solve(q, jac, command, gradient, dt)
         qdot, limited = solution.qdot, solution.limited
         q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)  # rounding guard

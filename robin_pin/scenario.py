@@ -38,6 +38,7 @@ CONTROLLER_KEYS: dict[str, type | tuple[type, ...]] = {
     "damping_threshold": float,
     "max_damping": float,
     "dt": float,
+    "joint_limit_gain": float,
 }
 OBSTACLE_KEYS = {"l": float, "z": float, "radius": float, "weight": float}
 SECTIONS = ("name", "description", "robot", "controller", "obstacles", "start", "script")
@@ -231,8 +232,8 @@ def _start(source: str, raw: Any) -> str | np.ndarray:
     return np.array(_typed(source, "start.q", q, list))
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Load and check a scenario: a shipped name (:func:`shipped_scenarios`) or a TOML file."""
+def read_scenario_file(path: str | Path) -> tuple[dict[str, Any], str]:
+    """The parsed TOML tables of a shipped scenario name or a file, and its source name."""
     if isinstance(path, str) and path in shipped_scenarios():
         source = f"{path}.toml"
         text = resources.files("robin_pin.scenarios").joinpath(source).read_text()
@@ -246,9 +247,29 @@ def load_scenario(path: str | Path) -> Scenario:
             )
         text = file.read_text()
     try:
-        raw = tomllib.loads(text)
+        return tomllib.loads(text), source
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{source}: not valid TOML: {error}") from error
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and check a scenario: a shipped name (:func:`shipped_scenarios`) or a TOML file.
+    A file with ``[[welds]]`` is a weld scenario: load it with
+    :func:`robin_pin.weld.load_weld_scenario`."""
+    raw, source = read_scenario_file(path)
+    if "welds" in raw:
+        raise ScenarioError(
+            f"{source} is a weld scenario ([[welds]]): load it with "
+            "robin_pin.weld.load_weld_scenario"
+        )
+    return parse_scenario(raw, source)
+
+
+def parse_scenario(raw: dict[str, Any], source: str = "<scenario>") -> Scenario:
+    """Check and build a scenario from its parsed TOML tables ``raw`` (what
+    ``tomllib.loads`` gives); ``source`` names it in the errors and is the default name."""
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{source}: a scenario must be a table, got {raw!r}")
     _no_unknown(source, "top level", raw, SECTIONS)
     variant, robot = _robot(source, _required(source, "top level", raw, "robot"))
     mode, options, dt = _controller(source, raw.get("controller", {}))

@@ -42,23 +42,20 @@ from __future__ import annotations
 import csv
 import itertools
 import math
-import os
-import tempfile
 import time as _time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
-import tomllib
 
 from robin_pin.developed_view import check_radius, point_coordinates, unwrap_l, wrap_l
 from robin_pin.exceptions import ParameterError, RobinError, ScenarioError
 from robin_pin.jog import JogController
 from robin_pin.objective import CircularObstacle
+from robin_pin.scenario import parse_scenario, read_scenario_file
 
 KINDS: tuple[str, ...] = ("circumferential", "longitudinal", "saddle")
 PATTERNS: tuple[str, ...] = ("along", "raster")
@@ -1603,82 +1600,11 @@ def _weld(source: str, key: str, table: Any, obstacles: Sequence[CircularObstacl
         raise ScenarioError(f"{where}: {error}") from error
 
 
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int | float):
-        return (
-            repr(value)
-            if math.isfinite(value)
-            else ("nan" if math.isnan(value) else ("inf" if value > 0 else "-inf"))
-        )
-    if isinstance(value, str):
-        return (
-            '"'
-            + "".join(
-                c if c.isprintable() and c not in '"\\' else f"\\u{ord(c):04x}" for c in value
-            )
-            + '"'
-        )
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items()) + "}"
-    return value.isoformat()  # TOML dates and times
-
-
-def _toml_key(key: str) -> str:
-    return key if key and all(c.isalnum() or c in "_-" for c in key) else _toml_value(key)
-
-
-def _toml(raw: dict[str, Any]) -> str:
-    """A TOML text for a parsed TOML document (tables and arrays of tables inline)."""
-    return "\n".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in raw.items()) + "\n"
-
-
-def _scenario_from_dict(raw: dict[str, Any], source: str):
-    """The scenario of the parsed tables ``raw`` through :mod:`robin_pin.scenario`."""
-    from robin_pin import scenario as scenario_module
-
-    parse = getattr(scenario_module, "parse_scenario", None)
-    if parse is not None:
-        return parse(raw, source)
-    # no dict entry point in robin_pin.scenario: write the tables back as TOML for it
-    handle, temp = tempfile.mkstemp(suffix=".toml", prefix="weld-scenario-")
-    try:
-        with os.fdopen(handle, "w") as file:
-            file.write(_toml(raw))
-        try:
-            scenario = scenario_module.load_scenario(temp)
-        except ScenarioError as error:
-            raise ScenarioError(str(error).replace(temp, source)) from None
-    finally:
-        os.unlink(temp)
-    return replace(scenario, source=source)
-
-
 def load_weld_scenario(path: str | Path) -> WeldScenario:
     """Load a scenario with welds: a shipped name (e.g. ``"welds"``) or a TOML file. The
     ``[[welds]]`` and ``[inspection]`` tables are checked here, everything else by
     :mod:`robin_pin.scenario`; ``[[script]]`` is optional (a one-step hold when absent)."""
-    from robin_pin.scenario import shipped_scenarios
-
-    if isinstance(path, str) and path in shipped_scenarios():
-        source = f"{path}.toml"
-        text = resources.files("robin_pin.scenarios").joinpath(source).read_text()
-    else:
-        file = Path(path)
-        source = str(file)
-        if not file.is_file():
-            raise ScenarioError(
-                f"weld scenario {source!r} is not a file nor a shipped scenario "
-                f"({', '.join(shipped_scenarios())})"
-            )
-        text = file.read_text()
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ScenarioError(f"{source}: not valid TOML: {error}") from error
+    raw, source = read_scenario_file(path)
     if "welds" not in raw:
         raise ScenarioError(f"{source}: top level: missing key 'welds' ([[welds]] tables)")
     welds_raw = raw.pop("welds")
@@ -1695,7 +1621,7 @@ def load_weld_scenario(path: str | Path) -> WeldScenario:
     if "script" not in raw:
         dt = controller.get("dt", 0.004) if isinstance(controller, dict) else 0.004
         raw["script"] = [{"duration": dt, "xdot": [0.0, 0.0, 0.0, 0.0]}]
-    scenario = _scenario_from_dict(raw, source)
+    scenario = parse_scenario(raw, source)
     welds = tuple(
         _weld(source, f"welds[{i}]", table, scenario.obstacles) for i, table in enumerate(welds_raw)
     )
