@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 from robin_pin.developed_view import COORDINATES, check_radius
 from robin_pin.exceptions import ConfigurationError, ParameterError
@@ -309,7 +310,7 @@ class JogController:
         q = self._check_q(q)
         xdot = check_vector(xdot, self.dim, "xdot")
         dt = _positive("dt", dt)
-        if self._last_q is None or not np.array_equal(q, self._last_q):
+        if self._last_q is None or (q != self._last_q).any():
             self.reset()
         self._kinematics(q)
         states, jac = self._evaluate(self._previous)
@@ -364,7 +365,7 @@ class JogController:
         """Newton corrections at ``q_next`` so that the task moves by ``jac @ dq`` (what the
         linear model promised): a null-space step then leaves the task still and a jogged
         coordinate moves as commanded, up to O(|dq|^3) after one correction; another one is
-        made while the last was larger than 1e-8 rad (three at most: the Jacobian at q is
+        made while |last correction| |dq| > 1e-12 (three at most: the Jacobian at q is
         reused, so each one gains a factor ~|dq|). A correction that would cross a position
         or velocity limit is not applied."""
         model, data = self.model, self.data
@@ -372,6 +373,7 @@ class JogController:
         all_free = free.all()
         jf = jac if all_free else jac[:, free]
         goal = jac @ dq
+        reach = float(np.abs(dq).max())
         for _ in range(CORRECTOR_ITERATIONS):
             pin.forwardKinematics(model, data, q_next)
             placements = [pin.updateFramePlacement(model, data, i) for i in self._frame_ids]
@@ -394,23 +396,10 @@ class JogController:
             ):
                 return q_next
             q_next = corrected
-            if np.abs(change).max() <= 1e-8:
+            # the Jacobian at q is reused: the next residual is about |change| |dq|
+            if np.abs(change).max() * reach <= 1e-12:
                 break
         return q_next
-
-    def _damped_inverse(self, jf: np.ndarray) -> tuple[np.ndarray, float, float]:
-        """(J J^T + lambda^2 I)^-1, sigma_min and lambda for the free columns ``jf``: lambda =
-        max_damping sqrt(1 - (sigma_min / threshold)^2) below the threshold, else 0."""
-        values, vectors = np.linalg.eigh(jf @ jf.T)
-        sigma_min = math.sqrt(max(float(values[0]), 0.0))
-        damping = 0.0
-        if sigma_min < self.damping_threshold:
-            ratio = sigma_min / self.damping_threshold
-            damping = self.max_damping * math.sqrt(1.0 - ratio**2)
-        shifted = values + damping**2
-        if shifted[0] <= 0.0:  # exactly singular and no damping allowed: drop that direction
-            shifted = np.where(shifted > 0.0, shifted, np.inf)
-        return (vectors / shifted) @ vectors.T, sigma_min, damping
 
     def _solve(self, q, jac, command, gradient, dt) -> _Solution:
         """Damped pseudo-inverse and null-space term, within the limits.
@@ -424,31 +413,12 @@ class JogController:
         limited = np.zeros(n, dtype=bool)
         qdot = np.zeros(n)
         vmax = self.velocity_limit * VELOCITY_HEADROOM
+        g = _NO_GRADIENT if gradient is None else gradient
         for _ in range(n + 1):
             free = ~fixed
-            if fixed.any():
-                jf = jac[:, free]
-                inverse, sigma_min, damping = self._damped_inverse(jf)
-                task = np.zeros(n)
-                task[free] = jf.T @ (inverse @ (command - jac[:, fixed] @ qdot[fixed]))
-                task[fixed] = qdot[fixed]
-            else:
-                jf = jac
-                inverse, sigma_min, damping = self._damped_inverse(jf)
-                task = jf.T @ (inverse @ command)
-            scale = min(1.0, float(np.min(vmax / np.maximum(np.abs(task), 1e-300))))
-            if scale < 1.0:
-                task *= scale
-            beta = 0.0
-            qdot = task
-            if gradient is not None:
-                if fixed.any():
-                    null = np.where(free, gradient, 0.0)
-                    null[free] -= jf.T @ (inverse @ (jf @ gradient[free]))
-                else:
-                    null = gradient - jf.T @ (inverse @ (jf @ gradient))
-                beta = _largest_share(task, null, vmax)
-                qdot = task + beta * null
+            qdot, inverse, sigma_min, damping, scale, beta = _solve_kernel(
+                jac, free, qdot, command, g, vmax, self.damping_threshold, self.max_damping
+            )
             q_next = q + qdot * dt
             over = (q_next > self.upper) | (q_next < self.lower)
             if not over.any():
@@ -458,6 +428,68 @@ class JogController:
             fixed |= over
             limited |= over
         return _Solution(qdot, limited, free, inverse, sigma_min, damping, scale, beta)
+
+
+_NO_GRADIENT = np.zeros(0)
+
+
+@njit(cache=True)
+def _solve_kernel(
+    jac, free, fixed_qdot, command, gradient, vmax, threshold, max_damping
+):  # pragma: no cover - compiled
+    """qdot = s J^+ v + beta (I - J^+ J) g over the ``free`` joints, the others keeping
+    ``fixed_qdot``: J^+ = J^T (J J^T + lambda^2 I)^-1 with lambda = max_damping
+    sqrt(1 - (sigma_min / threshold)^2) below the threshold (else 0), s <= 1 the largest
+    scale of the task part within ``vmax``, beta in [0, 1] the largest share of the
+    null-space part within it. Returns qdot, (J J^T + lambda^2 I)^-1, sigma_min, lambda,
+    s, beta."""
+    m, n = jac.shape
+    columns = np.flatnonzero(free)
+    jf = np.empty((m, columns.size))
+    for k in range(columns.size):
+        jf[:, k] = jac[:, columns[k]]
+    rhs = command.copy()
+    for col in range(n):
+        if not free[col]:
+            rhs -= jac[:, col] * fixed_qdot[col]
+    values, vectors = np.linalg.eigh(jf @ jf.T)
+    sigma_min = math.sqrt(max(values[0], 0.0))
+    damping = 0.0
+    if sigma_min < threshold:
+        damping = max_damping * math.sqrt(1.0 - (sigma_min / threshold) ** 2)
+    shifted = values + damping * damping
+    for k in range(m):  # exactly singular and no damping allowed: drop that direction
+        if shifted[k] <= 0.0:
+            shifted[k] = np.inf
+    inverse = (vectors / shifted) @ vectors.T
+    task = fixed_qdot.copy()
+    part = jf.T @ (inverse @ rhs)
+    for k in range(columns.size):
+        task[columns[k]] = part[k]
+    scale = 1.0
+    for col in range(n):
+        if abs(task[col]) * scale > vmax[col]:
+            scale = vmax[col] / abs(task[col])
+    task *= scale
+    beta = 0.0
+    if gradient.size == 0:
+        return task, inverse, sigma_min, damping, scale, beta
+    g = np.empty(columns.size)
+    for k in range(columns.size):
+        g[k] = gradient[columns[k]]
+    projected = g - jf.T @ (inverse @ (jf @ g))
+    beta = 1.0
+    for k in range(columns.size):  # |task + beta null| <= vmax, |task| <= vmax already
+        col = columns[k]
+        if projected[k] > 0.0:
+            beta = min(beta, (vmax[col] - task[col]) / projected[k])
+        elif projected[k] < 0.0:
+            beta = min(beta, (vmax[col] + task[col]) / -projected[k])
+    beta = max(beta, 0.0)
+    qdot = task.copy()
+    for k in range(columns.size):
+        qdot[columns[k]] += beta * projected[k]
+    return qdot, inverse, sigma_min, damping, scale, beta
 
 
 @dataclass
@@ -472,12 +504,6 @@ class _Solution:
     damping: float
     scale: float
     beta: float
-
-
-def _largest_share(task: np.ndarray, null: np.ndarray, vmax: np.ndarray) -> float:
-    """The largest beta in [0, 1] with |task + beta null| <= vmax (|task| <= vmax)."""
-    room = vmax - task * np.sign(null)  # >= 0: the way left towards the sign of null
-    return float(min(1.0, np.min(room / np.maximum(np.abs(null), 1e-300))))
 
 
 def conventional_controller(

@@ -28,8 +28,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from robin_pin.developed_view import check_radius, point_coordinates
+from robin_pin.developed_view import SINGULAR_TOLERANCE, check_radius, point_coordinates
 from robin_pin.exceptions import ParameterError
 
 
@@ -131,65 +132,40 @@ class Objective:
         self.obstacle_weights = _weights("obstacle_weights", obstacle_weights, n_points)
         self.margin = _finite("margin", margin, non_negative=True)
         self._centres = np.array([[o.l, o.z] for o in self.obstacles]).reshape(-1, 2)
-        self._radii = np.array([[o.radius] for o in self.obstacles]).reshape(-1, 1)
-        self._w = np.array([[o.weight] for o in self.obstacles]).reshape(-1, 1)
+        self._radii = np.array([o.radius for o in self.obstacles], dtype=float)
+        weights = np.array([[o.weight] for o in self.obstacles], dtype=float).reshape(-1, 1)
         self._r2 = self._radii**2
         self._reach2 = (self._radii + self.margin) ** 2
         self._span = self._reach2 - self._r2
         # w_j k1_i of the points (P) then of the links (P - 1): shape (m, 2 P - 1)
-        self._weight = self._w * np.concatenate([self.obstacle_weights, self.obstacle_weights[:-1]])
+        self._weight = weights * np.concatenate([self.obstacle_weights, self.obstacle_weights[:-1]])
 
-    def _penalty(self, d2: np.ndarray, on: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """f(d^2) of one point/link and obstacle and df/d(d^2), zero where not ``on``."""
-        if self.margin == 0.0:  # the report's eq. (25), (27)
-            return np.where(on, d2 - self._r2, 0.0), on.astype(float)
-        gap = np.where(on, self._reach2 - d2, 0.0)
-        return -(gap**2) / self._span, 2.0 * gap / self._span
-
-    def _evaluate(self, origins: np.ndarray):
-        """Points (P, 3), w2, w1 (m,), w3 (m,), dw/d(l, z, h) (P, 3) and the squared distances
+    def _evaluate(self, origins: np.ndarray, linear_jacobians: np.ndarray | None = None):
+        """Points (P, 3), w2, w1 (m,), w3 (m,), dw/dq (n,) and the squared distances
         (m, 2 P - 1) of the points then the links to the obstacle centres."""
-        points = point_coordinates(origins, self.radius)  # (P, 3)
-        count = len(points)
-        dw = np.zeros_like(points)
-        dh = self.h_star - points[:, 2]
-        dw[:, 2] = self.height_weights * dh
-        w2 = -0.5 * float(dw[:, 2] @ dh)
-        if not self.obstacles:
-            return points, w2, np.zeros(0), np.zeros(0), dw, np.zeros((0, 2 * count - 1))
-        period = 2.0 * math.pi * self.radius
-        half = 0.5 * period
-        # points relative to each obstacle centre (m, P, 2), l the short way round the pipe
-        rel = points[None, :, :2] - self._centres[:, None, :]
-        rel[..., 0] = (rel[..., 0] + half) % period - half
-        # link i from point i to i + 1, its end written next to its start (no seam jump)
-        seg = points[1:, :2] - points[:-1, :2]
-        seg[:, 0] = (seg[:, 0] + half) % period - half
-        seg2 = seg[:, 0] ** 2 + seg[:, 1] ** 2
-        start = rel[:, :-1]
-        along = start[..., 0] * seg[:, 0] + start[..., 1] * seg[:, 1]
-        k = -along / np.where(seg2 > 0.0, seg2, np.inf)
-        kc = np.minimum(np.maximum(k, 0.0), 1.0)
-        # closest points of the points (themselves) and of the links: (m, 2 P - 1, 2)
-        closest = np.concatenate([rel, start + kc[..., None] * seg], axis=1)
-        d2 = closest[..., 0] ** 2 + closest[..., 1] ** 2
-        on = d2 < self._reach2
-        on[:, count:] &= (k >= 0.0) & (k <= 1.0)
-        f, fp = self._penalty(d2, on)
-        wf = self._weight * f
-        push = (self._weight * fp)[..., None] * closest  # dw / d(closest point)
-        links = push[:, count:]
-        dw[:, :2] += push[:, :count].sum(axis=0)
-        towards_end = links * kc[..., None]
-        dw[:-1, :2] += (links - towards_end).sum(axis=0)
-        dw[1:, :2] += towards_end.sum(axis=0)
-        w1, w3 = 0.5 * wf[:, :count].sum(axis=1), 0.5 * wf[:, count:].sum(axis=1)
-        return points, w2, w1, w3, dw, d2
+        origins = np.ascontiguousarray(origins, dtype=float).reshape(-1, 3)
+        jac = _NO_JACOBIAN if linear_jacobians is None else linear_jacobians
+        points, rho_min, w1, w2, w3, d2, grad = _objective_kernel(
+            origins,
+            jac,
+            self.radius,
+            self.h_star,
+            self.height_weights,
+            self._centres,
+            self._reach2,
+            self._r2,
+            self._span,
+            self._weight,
+            self.margin == 0.0,
+        )
+        if rho_min < SINGULAR_TOLERANCE:
+            point_coordinates(origins, self.radius)  # raises SingularityError naming the point
+        return points, w2, w1, w3, grad, d2
 
     def terms(self, origins: np.ndarray) -> ObjectiveTerms:
         """The value and parts of w for points with ``origins`` (P, 3) in frame 0 [m]."""
         points, w2, w1, w3, _, d2 = self._evaluate(origins)
-        clearance = (np.sqrt(d2) - self._radii).T  # (2 P - 1, m)
+        clearance = (np.sqrt(d2) - self._radii[:, None]).T  # (2 P - 1, m)
         count = len(points)
         return ObjectiveTerms(
             value=float(w2 + w1.sum() + w3.sum()),
@@ -209,13 +185,80 @@ class Objective:
     def gradient(self, origins: np.ndarray, linear_jacobians: np.ndarray) -> np.ndarray:
         """dw/dq (n,) from origins (P, 3) and the linear parts (P, 3, n) of their frame
         Jacobians in frame 0 (eq. 24, 26, 28, 29)."""
-        points, _, _, _, dw, _ = self._evaluate(origins)
-        # chain rule through d(l, z, h)/dO of each point (eq. 29), then one product with J
-        x, y = origins[:, 0], origins[:, 1]
-        rho = points[:, 2] + self.radius
-        dl, dh = dw[:, 0] * self.radius / (rho * rho), dw[:, 2] / rho
-        cartesian = np.empty_like(dw)
-        cartesian[:, 0] = x * dh - y * dl
-        cartesian[:, 1] = y * dh + x * dl
-        cartesian[:, 2] = dw[:, 1]
-        return cartesian.reshape(-1) @ linear_jacobians.reshape(-1, linear_jacobians.shape[-1])
+        return self._evaluate(origins, linear_jacobians)[4]
+
+
+_NO_JACOBIAN = np.zeros((0, 3, 0))
+
+
+@njit(cache=True)
+def _objective_kernel(
+    origins, jac, radius, h_star, k2, centres, reach2, r2, span, weight, report_form
+):  # pragma: no cover - compiled
+    """w2, w1, w3, the squared distances and dw/dq (eq. 23-30) in one pass over the P
+    points, P - 1 links and m obstacles; jac (P, 3, n) or (0, 3, 0) for no gradient.
+    The penalty f of d^2 is d^2 - r^2 (report_form) or -(r_m^2 - d^2)^2 / (r_m^2 - r^2)."""
+    count = origins.shape[0]
+    points = np.empty((count, 3))
+    rho = np.empty(count)
+    dw = np.zeros((count, 3))  # dw / d(l, z, h) of each point
+    w2 = 0.0
+    for i in range(count):
+        x, y = origins[i, 0], origins[i, 1]
+        rho[i] = math.sqrt(x * x + y * y)
+        points[i, 0] = radius * math.atan2(y, x)
+        points[i, 1] = origins[i, 2]
+        points[i, 2] = rho[i] - radius
+        dh = h_star - points[i, 2]
+        dw[i, 2] = k2[i] * dh
+        w2 -= 0.5 * k2[i] * dh * dh
+    m = centres.shape[0]
+    period = 2.0 * math.pi * radius
+    half = 0.5 * period
+    w1, w3 = np.zeros(m), np.zeros(m)
+    d2 = np.zeros((m, 2 * count - 1))
+    for j in range(m):
+        for i in range(2 * count - 1):
+            a = i if i < count else i - count  # the point, or the first point of the link
+            al = (points[a, 0] - centres[j, 0] + half) % period - half  # short way round
+            az = points[a, 1] - centres[j, 1]
+            k = 0.0
+            sl = sz = 0.0
+            if i >= count:  # link a -> a + 1, its end written next to its start
+                sl = (points[a + 1, 0] - points[a, 0] + half) % period - half
+                sz = points[a + 1, 1] - points[a, 1]
+                seg2 = sl * sl + sz * sz
+                if seg2 > 0.0:
+                    k = -(al * sl + az * sz) / seg2
+            kc = min(max(k, 0.0), 1.0)
+            cl, cz = al + kc * sl, az + kc * sz  # closest point relative to S_j
+            dd = cl * cl + cz * cz
+            d2[j, i] = dd
+            if dd >= reach2[j] or k < 0.0 or k > 1.0:
+                continue
+            if report_form:
+                f, fp = dd - r2[j], 1.0
+            else:
+                gap = reach2[j] - dd
+                f, fp = -gap * gap / span[j], 2.0 * gap / span[j]
+            c = weight[j, i] * fp
+            if i < count:
+                w1[j] += 0.5 * weight[j, i] * f
+                dw[a, 0] += c * cl
+                dw[a, 1] += c * cz
+            else:
+                w3[j] += 0.5 * weight[j, i] * f
+                dw[a, 0] += c * (1.0 - kc) * cl
+                dw[a, 1] += c * (1.0 - kc) * cz
+                dw[a + 1, 0] += c * kc * cl
+                dw[a + 1, 1] += c * kc * cz
+    n = jac.shape[2]
+    grad = np.zeros(n)
+    for i in range(count if n > 0 else 0):  # chain rule through d(l, z, h)/dO (eq. 29)
+        x, y = origins[i, 0], origins[i, 1]
+        gl, gh = dw[i, 0] * radius / (rho[i] * rho[i]), dw[i, 2] / rho[i]
+        cx, cy, cz = x * gh - y * gl, y * gh + x * gl, dw[i, 1]
+        for col in range(n):
+            grad[col] += cx * jac[i, 0, col] + cy * jac[i, 1, col] + cz * jac[i, 2, col]
+    rho_min = rho.min() if count else math.inf
+    return points, rho_min, w1, w2, w3, d2, grad

@@ -14,7 +14,7 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
-from robin_pin.developed_view import COORDINATES, check_radius, frame_terms, unwrap_l
+from robin_pin.developed_view import COORDINATES, check_radius, frame_terms
 from robin_pin.exceptions import ParameterError
 from robin_pin.kinematics import cross
 
@@ -64,6 +64,9 @@ class DevelopedViewTask:
         self.coordinates = coords
         self.labels = tuple(f"{frame}.{c}" for c in coords)
         self._rows = np.array([COORDINATES.index(c) for c in coords])
+        # frame_terms gives (l, z, h, alpha) with a heading, (l, z, h) without one
+        self._in_order = list(self._rows) == list(range(4 if "alpha" in coords else 3))
+        self._period = 2.0 * math.pi * self.radius
         self._heading = "alpha" in coords
         self._l = coords.index("l") if "l" in coords else None
         self._alpha = coords.index("alpha") if self._heading else None
@@ -84,12 +87,13 @@ class DevelopedViewTask:
 
     def _terms(self, m: pin.SE3, previous: np.ndarray | None, with_rows: bool):
         axis = m.rotation[:, 2] if self._heading else None
-        full, rows = frame_terms(m.translation, axis, self.radius, with_rows)
-        state = full[self._rows]
-        if with_rows:
-            rows = rows[self._rows]
+        state, rows = frame_terms(m.translation, axis, self.radius, with_rows)
+        if not self._in_order:
+            state = state[self._rows]
+            rows = rows[self._rows] if with_rows else None
         if previous is not None and self._l is not None:
-            state[self._l] = unwrap_l(state[self._l], previous[self._l], self.radius)
+            l, period = float(state[self._l]), self._period
+            state[self._l] = l + period * round((float(previous[self._l]) - l) / period)
         return state, rows
 
     def error(self, reference: np.ndarray, state: np.ndarray) -> np.ndarray:
