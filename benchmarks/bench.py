@@ -729,7 +729,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.profile:
         profile(args.quick)
         return 0
-    budget = args.budget if args.budget is not None else (0.25 if args.quick else 3.0)
+    budget = args.budget if args.budget is not None else (0.12 if args.quick else 3.0)
     names = select(args.only)
     env = dict(os.environ)
     if args.unset_openblas_coretype:
