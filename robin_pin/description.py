@@ -36,6 +36,8 @@ LIMITS: tuple[str, ...] = (
     "arm_velocity",
     "cell_velocity",
 )
+#: Most 2-DoF snake cells :func:`load` builds (xacro expands them recursively).
+MAX_CELLS = 20
 #: Keyword parameters of :func:`load` besides ``variant`` (all but ``base`` are xacro args).
 PARAMETERS: tuple[str, ...] = ("pipe_radius", *LENGTHS, *LIMITS, "cells", "base")
 
@@ -72,7 +74,12 @@ def _positive_finite(name: str, value: object) -> float:
 
 
 def _base_mappings(base: object) -> dict[str, str]:
-    matrix = base.homogeneous if isinstance(base, pin.SE3) else np.asarray(base, dtype=float)
+    try:
+        matrix = base.homogeneous if isinstance(base, pin.SE3) else np.asarray(base, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"base must be a pin.SE3 or a finite (4, 4) matrix, got {base!r}"
+        ) from None
     if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
         raise ParameterError(f"base must be a pin.SE3 or a finite (4, 4) matrix, got {base!r}")
     rotation = matrix[:3, :3]
@@ -109,6 +116,8 @@ def _mappings(variant: str, params: dict[str, object]) -> tuple[tuple[str, str],
                 raise ParameterError("cells does not apply to the conventional variant")
             if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
                 raise ParameterError(f"cells must be an integer >= 1, got {value!r}")
+            if value > MAX_CELLS:
+                raise ParameterError(f"cells must be at most {MAX_CELLS}, got {value!r}")
             values["cells"] = int(value)
         else:
             values[name] = _positive_finite(name, value)
@@ -124,6 +133,11 @@ def _mappings(variant: str, params: dict[str, object]) -> tuple[tuple[str, str],
         )
     mappings.update({name: repr(value) for name, value in values.items()})
     return tuple(sorted(mappings.items()))
+
+
+def check_parameters(variant: str = "full", **params: object) -> None:
+    """Raise ParameterError, naming the value, if :func:`load` would refuse these."""
+    _mappings(variant, params)
 
 
 @functools.lru_cache(maxsize=64)
@@ -172,7 +186,10 @@ def load(variant: str = "full", **params: object) -> pin.RobotWrapper:
     (also ``model.referenceConfigurations["home"]``). Repeated loads with the same
     parameters reuse one expansion and return independent copies.
     """
-    model, collision, visual = _build(_mappings(variant, params))
+    mappings = _mappings(variant, params)
+    model, collision, visual = _build(mappings)
     robot = pin.RobotWrapper(model.copy(), collision.copy(), visual.copy())
     robot.q0 = robot.model.referenceConfigurations["home"].copy()
+    if variant != "alternative":  # the pipe the robot sits on; JogController checks it
+        robot.pipe_radius = float(dict(mappings)["pipe_radius"])
     return robot

@@ -197,8 +197,14 @@ def developed_view(
     With ``previous_l`` [m], l is unwrapped to stay continuous across the seam at +-pi R.
     Raises SingularityError on the pipe axis or for a radial z axis.
     """
+    if not isinstance(placement, pin.SE3):
+        raise ParameterError(f"placement must be a pin.SE3, got {placement!r}")
     radius = check_radius(radius)
     f, _ = frame_terms(placement.translation, placement.rotation[:, 2], radius, rows=False)
     if previous_l is not None:
+        if isinstance(previous_l, bool) or not isinstance(previous_l, int | float | np.floating):
+            raise ParameterError(f"previous_l must be a real number, got {previous_l!r}")
+        if not math.isfinite(previous_l):
+            raise ParameterError(f"previous_l must be finite, got {previous_l!r}")
         f[0] = unwrap_l(f[0], previous_l, radius)
     return f

@@ -35,6 +35,9 @@ VELOCITY_HEADROOM = 0.999
 CORRECTOR_ITERATIONS = 3
 #: Tolerance [rad] on a configuration given slightly outside its joint limits.
 LIMIT_TOLERANCE = 1e-9
+#: Largest task command [m/s, rad/s] the solver is given: a larger one is scaled down to it,
+#: direction kept (it is far beyond every velocity limit anyway), so J^+ xdot cannot overflow.
+COMMAND_LIMIT = 1e6
 
 
 def extremal_frames(nq: int) -> tuple[str, ...]:
@@ -147,6 +150,18 @@ class JogController:
         self.model = model
         self.data = model.createData()
         self.radius = check_radius(pipe_radius)
+        built_for = getattr(robot, "pipe_radius", None)  # robin_pin.load records it
+        if built_for is not None and not math.isclose(built_for, self.radius, rel_tol=1e-12):
+            raise ParameterError(
+                f"pipe_radius = {self.radius!r} m, but the robot was loaded for pipe_radius = "
+                f"{built_for!r} m"
+            )
+        for name, names in (("points", points), ("locked_joints", locked_joints)):
+            if isinstance(names, str):
+                raise ParameterError(f"{name} must be a sequence of names, got {names!r}")
+        for name, switch in (("optimize", optimize), ("corrector", corrector)):
+            if not isinstance(switch, bool | np.bool_):
+                raise ParameterError(f"{name} must be True or False, got {switch!r}")
         self.tasks: tuple[Task, ...] = tuple(
             tasks if tasks is not None else [DevelopedViewTask(frame, self.radius)]
         )
@@ -331,6 +346,10 @@ class JogController:
         error = errors[0] if len(errors) == 1 else np.concatenate(errors)
         degenerate = any(getattr(task, "degenerate", False) for task in self.tasks)
         command = xdot + self.feedback_gain * error
+        if not np.isfinite(command).all():
+            raise ConfigurationError(f"xdot = {xdot.tolist()} is too large (the command overflows)")
+        size = float(np.abs(command).max())
+        shrink = COMMAND_LIMIT / size if size > COMMAND_LIMIT else 1.0
         if self.optimize and self.points and self.null_space_gain > 0.0:
             gradient = self.null_space_gain * self.objective_function.gradient(*self._point_data())
         else:
@@ -338,7 +357,7 @@ class JogController:
         if self.optimize and self.joint_limit_gain > 0.0:
             centring = -self.joint_limit_gain * (q - self._middle) / self._half_range2
             gradient = centring if gradient is None else gradient + centring
-        solution = self._solve(q, jac, command, gradient, dt)
+        solution = self._solve(q, jac, command * shrink, gradient, dt)
         qdot, limited = solution.qdot, solution.limited
         q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)  # rounding guard
         if self.corrector:
@@ -353,7 +372,7 @@ class JogController:
             error=error,
             sigma_min=solution.sigma_min,
             damping=solution.damping,
-            velocity_scale=solution.scale,
+            velocity_scale=solution.scale * shrink,
             null_space_scale=solution.beta,
             limited_joints=tuple(self.joint_names[i] for i in np.flatnonzero(limited))
             if limited.any()

@@ -18,7 +18,12 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 def check_vector(values: object, size: int, name: str = "q") -> np.ndarray:
     """``values`` as a finite float array of shape ``(size,)``, or a ConfigurationError."""
-    array = np.asarray(values, dtype=float)
+    if getattr(values, "dtype", None) is not None and values.dtype.kind == "c":
+        raise ConfigurationError(f"{name} must be real, got complex values {values!r}")
+    try:
+        array = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"{name} must be {size} real numbers, got {values!r}") from None
     if array.shape != (size,):
         raise ConfigurationError(f"{name} must have shape ({size},), got shape {array.shape}")
     if not np.isfinite(array).all():

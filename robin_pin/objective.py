@@ -24,7 +24,7 @@ d(D^2)/dq = 2 (X - S)^T ((1 - k) dP_i/dq + k dP_{i+1}/dq).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,7 +95,12 @@ class ObjectiveTerms:
 
 
 def _weights(name: str, values: object, count: int) -> np.ndarray:
-    array = np.broadcast_to(np.asarray(values, dtype=float), (count,)).copy()
+    try:
+        array = np.broadcast_to(np.asarray(values, dtype=float), (count,)).copy()
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"{name} must be a number or {count} numbers (one per extremal point), got {values!r}"
+        ) from None
     bad = np.flatnonzero(~np.isfinite(array) | (array < 0))
     if bad.size:
         raise ParameterError(f"{name}[{bad[0]}] = {float(array[bad[0]])!r} must be finite and >= 0")
@@ -121,11 +126,21 @@ class Objective:
         margin: float = 0.02,
     ) -> None:
         self.radius = check_radius(radius)
+        if isinstance(obstacles, CircularObstacle | str) or not isinstance(obstacles, Iterable):
+            raise ParameterError(
+                f"obstacles must be a sequence of CircularObstacle, got {obstacles!r}"
+            )
+        obstacles = tuple(obstacles)
         for obstacle in obstacles:
             if not isinstance(obstacle, CircularObstacle):
                 raise ParameterError(f"obstacles must be CircularObstacle, got {obstacle!r}")
-        self.obstacles = tuple(obstacles)
-        self.h_star = _finite("h_star", h_star)
+            if obstacle.radius >= math.pi * self.radius:
+                raise ParameterError(
+                    f"obstacle radius {obstacle.radius!r} m is not below pi R = "
+                    f"{math.pi * self.radius!r} m: the circle would cover the pipe ({obstacle!r})"
+                )
+        self.obstacles = obstacles
+        self.h_star = _finite("h_star", h_star, non_negative=True)
         if n_points < 1:
             raise ParameterError(f"n_points must be >= 1, got {n_points!r}")
         self.height_weights = _weights("height_weights", height_weights, n_points)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from importlib import resources
+from os import PathLike
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 import tomllib
 
-from robin_pin.description import PARAMETERS, VARIANTS, load
+from robin_pin.description import PARAMETERS, VARIANTS, check_parameters, load
 from robin_pin.exceptions import RobinError, ScenarioError
 from robin_pin.jog import JogController, alternative_controller, conventional_controller
 from robin_pin.objective import CircularObstacle
@@ -41,6 +42,8 @@ CONTROLLER_KEYS: dict[str, type | tuple[type, ...]] = {
     "joint_limit_gain": float,
 }
 OBSTACLE_KEYS = {"l": float, "z": float, "radius": float, "weight": float}
+#: Most control steps a scenario's script may take.
+MAX_STEPS = 10_000_000
 SECTIONS = ("name", "description", "robot", "controller", "obstacles", "start", "script")
 
 
@@ -163,6 +166,10 @@ def _robot(source: str, raw: dict) -> tuple[str, dict[str, Any]]:
     params = {
         k: _typed(source, f"robot.{k}", v, int if k == "cells" else float) for k, v in table.items()
     }
+    try:
+        check_parameters(variant, **params)
+    except RobinError as error:
+        raise ScenarioError(f"{source}: robot: {error}") from None
     return variant, params
 
 
@@ -234,6 +241,8 @@ def _start(source: str, raw: Any) -> str | np.ndarray:
 
 def read_scenario_file(path: str | Path) -> tuple[dict[str, Any], str]:
     """The parsed TOML tables of a shipped scenario name or a file, and its source name."""
+    if not isinstance(path, str | PathLike):
+        raise ScenarioError(f"scenario must be a name or a path, got {path!r}")
     if isinstance(path, str) and path in shipped_scenarios():
         source = f"{path}.toml"
         text = resources.files("robin_pin.scenarios").joinpath(source).read_text()
@@ -245,7 +254,10 @@ def read_scenario_file(path: str | Path) -> tuple[dict[str, Any], str]:
                 f"scenario {source!r} is not a file nor a shipped scenario "
                 f"({', '.join(shipped_scenarios())})"
             )
-        text = file.read_text()
+        try:
+            text = file.read_text(encoding="utf-8")
+        except UnicodeDecodeError as error:
+            raise ScenarioError(f"{source}: not UTF-8 text (TOML is UTF-8): {error}") from None
     try:
         return tomllib.loads(text), source
     except tomllib.TOMLDecodeError as error:
@@ -280,7 +292,7 @@ def parse_scenario(raw: dict[str, Any], source: str = "<scenario>") -> Scenario:
     obstacles = _obstacles(source, raw.get("obstacles", []))
     if obstacles and mode != "developed_view":
         raise ScenarioError(f"{source}: obstacles apply to mode 'developed_view' only")
-    return Scenario(
+    scenario = Scenario(
         name=_typed(source, "name", raw.get("name", Path(source).stem), str),
         description=_typed(source, "description", raw.get("description", ""), str),
         variant=variant,
@@ -295,3 +307,74 @@ def parse_scenario(raw: dict[str, Any], source: str = "<scenario>") -> Scenario:
         ),
         source=source,
     )
+    _check_script(source, scenario)
+    _check_obstacles(source, scenario)
+    _check_start(source, scenario)
+    return scenario
+
+
+def _check_script(source: str, scenario: Scenario) -> None:
+    """Each segment is played as round(duration / dt) steps (runs.run_scenario): refuse a
+    segment that would be dropped or whose length would change by more than 1 %."""
+    total = 0.0
+    for i, segment in enumerate(scenario.script):
+        steps = segment.duration / scenario.dt
+        played = round(steps) * scenario.dt
+        if round(steps) < 1 or abs(played - segment.duration) > 0.01 * segment.duration:
+            raise ScenarioError(
+                f"{source}: script[{i}].duration = {segment.duration!r} s would be played as "
+                f"{played!r} s in steps of dt = {scenario.dt!r} s"
+            )
+        total += steps
+    if total > MAX_STEPS:
+        raise ScenarioError(
+            f"{source}: script duration {scenario.duration!r} s is {total:.3g} steps of "
+            f"{scenario.dt!r} s; at most {MAX_STEPS} steps"
+        )
+
+
+def _check_obstacles(source: str, scenario: Scenario) -> None:
+    R = scenario.pipe_radius
+    obstacles = scenario.obstacles
+    for i, o in enumerate(obstacles):
+        if o.radius > R:
+            raise ScenarioError(
+                f"{source}: obstacles[{i}].radius = {o.radius!r} m exceeds the pipe radius "
+                f"{R!r} m (a branch inlet cannot be wider than the pipe)"
+            )
+        if abs(o.l) > math.pi * R * (1 + 1e-12):
+            raise ScenarioError(
+                f"{source}: obstacles[{i}].l = {o.l!r} m is outside [-pi R, pi R] = "
+                f"[{-math.pi * R!r}, {math.pi * R!r}]"
+            )
+        for j in range(i):
+            p = obstacles[j]
+            dl = (o.l - p.l + math.pi * R) % (2 * math.pi * R) - math.pi * R
+            if math.hypot(dl, o.z - p.z) < o.radius + p.radius:
+                raise ScenarioError(f"{source}: obstacles[{j}] and obstacles[{i}] overlap")
+
+
+def _check_start(source: str, scenario: Scenario) -> None:
+    """The robot and the controller can be built, and the start pose is feasible: within
+    the limits, its extremal points and its tool outside every obstacle."""
+    try:
+        robot = scenario.load_robot()
+        controller = scenario.controller(robot)
+    except RobinError as error:
+        raise ScenarioError(f"{source}: {error}") from None
+    q = scenario.start_configuration(robot)
+    if not scenario.obstacles:
+        return
+    terms = controller.objective_terms(q)
+    x = controller.task_coordinates(q)
+    R = scenario.pipe_radius
+    for j, o in enumerate(scenario.obstacles):
+        inside = np.flatnonzero(terms.point_clearance[:, j] < 0)
+        if inside.size:
+            raise ScenarioError(
+                f"{source}: start: extremal point {controller.points[inside[0]]} is inside "
+                f"obstacles[{j}]"
+            )
+        dl = (x[0] - o.l + math.pi * R) % (2 * math.pi * R) - math.pi * R
+        if math.hypot(dl, x[1] - o.z) < o.radius:
+            raise ScenarioError(f"{source}: start: the tool is inside obstacles[{j}]")

@@ -1,9 +1,5 @@
 """Bad input everywhere a user can give it (issue 6, part 3): each must be a clear
 robin_pin.RobinError naming the value (or, on the command line, a non-zero exit).
-
-Cases that the code handles badly today are marked ``xfail(strict=True)`` with the fix
-they wait for in ``reason``: when the fix lands the test passes, strict xfail turns that
-into a failure, and the mark is to be removed.
 """
 
 from __future__ import annotations
@@ -21,10 +17,6 @@ import robin_pin
 from robin_pin.scenario import load_scenario
 
 R = 0.203
-
-
-def broken(reason: str):
-    return pytest.mark.xfail(strict=True, reason=reason)
 
 
 # -- load() ---------------------------------------------------------------------------------
@@ -56,20 +48,12 @@ def test_load_rejects(args, kwargs, match):
         robin_pin.load(*args, **kwargs)
 
 
-@broken(
-    "description._base_mappings: np.asarray(base, dtype=float) raises ValueError/TypeError "
-    "for a string or an arbitrary object; wrap it and raise ParameterError"
-)
 @pytest.mark.parametrize("base", ["abc", object()])
 def test_load_rejects_a_base_that_is_not_a_matrix(base):
     with pytest.raises(robin_pin.ParameterError, match="base"):
         robin_pin.load("alternative", base=base)
 
 
-@broken(
-    "description._mappings: no upper bound on cells; 150 cells exhaust xacro's recursion "
-    "('maximum recursion depth exceeded ... pi / 2'), 100 take 17 s: cap cells (say <= 20)"
-)
 def test_load_rejects_absurd_cell_counts():
     with pytest.raises(robin_pin.ParameterError, match="cells"):
         robin_pin.load(cells=1000)
@@ -107,30 +91,18 @@ def test_controller_rejects_a_robot_that_is_not_one():
         robin_pin.JogController(None, R)
 
 
-@broken(
-    "objective.Objective: `for obstacle in obstacles` raises TypeError for None or a single "
-    "CircularObstacle; check it is a sequence first and raise ParameterError"
-)
 @pytest.mark.parametrize("obstacles", [None, robin_pin.CircularObstacle(0.0, 0.3, 0.05)])
 def test_controller_rejects_obstacles_that_are_not_a_sequence(full_robot, obstacles):
     with pytest.raises(robin_pin.ParameterError, match="obstacles"):
         robin_pin.JogController(full_robot, R, obstacles)
 
 
-@broken(
-    "objective._weights: np.asarray / np.broadcast_to raise ValueError for a string or a "
-    "sequence of the wrong length; catch and raise ParameterError naming the expected length"
-)
 @pytest.mark.parametrize("weights", ["abc", [1.0, 2.0], []])
 def test_controller_rejects_weights_of_the_wrong_length(full_robot, weights):
     with pytest.raises(robin_pin.ParameterError, match="height_weights"):
         robin_pin.JogController(full_robot, R, height_weights=weights)
 
 
-@broken(
-    "JogController: points='dh_4' and locked_joints='joint_7' are iterated character by "
-    "character ('no frame 'd'', 'unknown joint 'j''): reject a str with a clear message"
-)
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [({"points": "dh_4"}, "points"), ({"locked_joints": "joint_7"}, "locked_joints")],
@@ -140,24 +112,17 @@ def test_controller_rejects_a_string_for_a_list_of_names(full_robot, kwargs, mat
         robin_pin.JogController(full_robot, R, **kwargs)
 
 
-@broken("JogController: optimize=bool(optimize) makes 'no' True; require a bool")
 def test_controller_rejects_a_non_bool_switch(full_robot):
     with pytest.raises(robin_pin.ParameterError, match="optimize"):
         robin_pin.JogController(full_robot, R, optimize="no")
 
 
-@broken(
-    "JogController cannot see the pipe radius the robot was loaded with: a controller for "
-    "R = 0.203 on a robot built for R = 0.25 runs silently. Proposed: load() records its "
-    "parameters on the wrapper (robot.parameters) and JogController compares pipe_radius"
-)
 def test_controller_rejects_a_pipe_radius_other_than_the_robots():
     robot = robin_pin.load(pipe_radius=0.25)
     with pytest.raises(robin_pin.ParameterError, match="pipe_radius"):
         robin_pin.JogController(robot, 0.203)
 
 
-@broken("Objective: h_star < 0 (a height below the pipe surface) is accepted; require >= 0")
 def test_controller_rejects_a_negative_target_height(full_robot):
     with pytest.raises(robin_pin.ParameterError, match="h_star"):
         robin_pin.JogController(full_robot, R, h_star=-0.05)
@@ -205,11 +170,6 @@ def test_step_rejects_a_non_finite_target(controller, full_robot):
         controller.step(full_robot.q0, np.zeros(4), 0.004, target=[math.nan, 0, 0, 0])
 
 
-@broken(
-    "JogController._solve: a finite but huge command overflows J^T (J J^T)^-1 xdot to inf, "
-    "then scale = vmax / inf = 0 and inf * 0 = NaN: qdot is all NaN. Normalise the "
-    "right-hand side before the solve (see the report's diff) or reject the command"
-)
 def test_step_with_a_huge_command_does_not_return_nan(controller, full_robot):
     try:
         step = controller.step(full_robot.q0, [1e308] * 4, 0.004)
@@ -218,11 +178,6 @@ def test_step_with_a_huge_command_does_not_return_nan(controller, full_robot):
     assert np.all(np.isfinite(step.qdot)) and np.all(np.isfinite(step.q))
 
 
-@broken(
-    "kinematics.check_vector: np.asarray(values, dtype=float) raises ValueError for text and "
-    "drops the imaginary part of complex input with only a warning; catch both, raise "
-    "ConfigurationError"
-)
 @pytest.mark.parametrize("q", ["abc", "complex"])
 def test_step_rejects_a_configuration_that_is_not_real(controller, full_robot, q):
     if q == "complex":
@@ -234,10 +189,6 @@ def test_step_rejects_a_configuration_that_is_not_real(controller, full_robot, q
 # -- developed_view() ------------------------------------------------------------------------------
 
 
-@broken(
-    "developed_view(previous_l=nan or inf) returns l = nan / inf: NaN sneaks through "
-    "unwrap_l; check previous_l is finite"
-)
 @pytest.mark.parametrize("previous", [math.nan, math.inf])
 def test_developed_view_rejects_a_non_finite_previous_l(full_robot, previous):
     placement = full_robot.framePlacement(full_robot.q0, full_robot.model.getFrameId("ee"))
@@ -245,7 +196,6 @@ def test_developed_view_rejects_a_non_finite_previous_l(full_robot, previous):
         robin_pin.developed_view(placement, R, previous_l=previous)
 
 
-@broken("developed_view('abc', R) raises AttributeError: check placement is a pin.SE3")
 def test_developed_view_rejects_a_placement_that_is_not_one():
     with pytest.raises(robin_pin.ParameterError, match="placement"):
         robin_pin.developed_view("abc", R)
@@ -275,10 +225,6 @@ def test_circular_obstacle_rejects(kwargs, match):
         robin_pin.CircularObstacle(**kwargs)
 
 
-@broken(
-    "Objective: an obstacle circle wider than the pipe's circumference (radius >= pi R) is "
-    "accepted and covers the whole pipe; reject it, naming the obstacle and R"
-)
 def test_objective_rejects_an_obstacle_wider_than_the_pipe(full_robot):
     with pytest.raises(robin_pin.ParameterError, match="radius"):
         robin_pin.JogController(full_robot, R, [robin_pin.CircularObstacle(0.0, 0.3, 10.0)])
@@ -407,20 +353,12 @@ def test_scenario_rejects_missing_files(tmp_path):
         load_scenario(tmp_path)
 
 
-@broken(
-    "scenario.load_scenario: Path(None / 42 / b'seed') raises TypeError; check the type "
-    "(str or os.PathLike) and raise ScenarioError"
-)
 @pytest.mark.parametrize("path", [None, 42, b"seed"])
 def test_scenario_rejects_a_path_that_is_not_one(path):
     with pytest.raises(robin_pin.ScenarioError):
         load_scenario(path)
 
 
-@broken(
-    "scenario.load_scenario: file.read_text() raises UnicodeDecodeError for a non-UTF-8 file "
-    "(TOML is UTF-8); catch it and raise ScenarioError naming the file"
-)
 def test_scenario_rejects_a_file_that_is_not_utf8(tmp_path):
     path = scenario_file(tmp_path)
     path.write_bytes(b"# caf\xe9\n" + path.read_bytes())
@@ -428,11 +366,6 @@ def test_scenario_rejects_a_file_that_is_not_utf8(tmp_path):
         load_scenario(path)
 
 
-@broken(
-    "scenario.load_scenario checks the types of the robot parameters but not their values: "
-    "pipe_radius < 0, L1 <= R or cells = 0 pass, and fail later in load_robot() as a "
-    "ParameterError without the file name. Validate with description._mappings at load"
-)
 @pytest.mark.parametrize(
     "robot", ["pipe_radius = -0.203", "L1 = 0.1", "cells = 0", "arm_limit = 0.0"]
 )
@@ -446,11 +379,6 @@ def test_scenario_checks_robot_values_at_load(tmp_path, robot):
         load_scenario(path)
 
 
-@broken(
-    "scenario: controller options are checked only when the controller is built, and a "
-    "height_weights list of the wrong length is a ValueError then; build the controller "
-    "once in load_scenario (or check the options) and raise ScenarioError with the file"
-)
 @pytest.mark.parametrize(
     "controller",
     [
@@ -466,11 +394,6 @@ def test_scenario_checks_controller_values_at_load(tmp_path, controller):
         load_scenario(scenario_file(tmp_path, controller=controller))
 
 
-@broken(
-    "scenario/runs: a segment shorter than dt is silently dropped (round(duration / dt) = 0) "
-    "and one that is not a whole number of steps silently changes its length (1.0 s at "
-    "dt = 0.3 s plays 0.9 s); refuse both (beyond 1 % of the duration)"
-)
 @pytest.mark.parametrize(("duration", "dt"), [("0.001", "0.004"), ("1.0", "0.3")])
 def test_scenario_rejects_a_script_that_does_not_fit_the_time_step(tmp_path, duration, dt):
     text = scenario_file(tmp_path, duration=duration).read_text().replace("0.004", dt)
@@ -480,20 +403,11 @@ def test_scenario_rejects_a_script_that_does_not_fit_the_time_step(tmp_path, dur
         load_scenario(path)
 
 
-@broken(
-    "scenario: duration = 1e300 loads, and run_scenario then builds a list of 2.5e302 "
-    "commands; cap the number of steps (say 1e7) with a ScenarioError"
-)
 def test_scenario_rejects_an_endless_script(tmp_path):
     with pytest.raises(robin_pin.ScenarioError, match="duration"):
         load_scenario(scenario_file(tmp_path, duration="1e300"))
 
 
-@broken(
-    "scenario: obstacles that are not branch inlets are accepted: radius > pipe radius, "
-    "overlapping circles (two inlets cannot overlap), l far outside (-pi R, pi R]; "
-    "raise ScenarioError naming the obstacles"
-)
 @pytest.mark.parametrize(
     "obstacles",
     [
@@ -507,11 +421,6 @@ def test_scenario_rejects_obstacles_that_are_not_inlets(tmp_path, obstacles):
         load_scenario(scenario_file(tmp_path, obstacles=obstacles))
 
 
-@broken(
-    "scenario: a start pose inside an obstacle (an extremal point or the tool within a "
-    "circle; or, in 3D, robin_pin.clearance.ClearanceModel(...).distance(q) < 0) is "
-    "accepted; check the start pose in Scenario.start_configuration"
-)
 def test_scenario_rejects_an_infeasible_start(tmp_path):
     # home puts the extremal point dh_13 at (l, z) = (-0.071, 0.45)
     path = scenario_file(tmp_path, obstacles=OBSTACLE.format(l=-0.071, z=0.45, r=0.03))
