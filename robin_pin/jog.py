@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -50,6 +51,25 @@ def extremal_frames(nq: int) -> tuple[str, ...]:
 
 
 @dataclass(frozen=True)
+class GuardReport:
+    """What a :class:`Guard` found for one step: ``scale`` in [0, 1] applied to the whole
+    joint velocity (1 = free, 0 = halted), the smallest ``clearance`` [m] and the ``closest``
+    pair (e.g. ``"cell_6 - inlet_1"``) to tell the operator."""
+
+    scale: float
+    clearance: float
+    closest: str
+
+
+class Guard(Protocol):
+    """A safety check of the planned motion from ``q`` to ``q_next`` (e.g. exact 3D
+    distances, :class:`robin_pin.clearance.ClearanceGuard`)."""
+
+    def check(self, q: np.ndarray, q_next: np.ndarray) -> GuardReport:
+        """The scale to apply to the step and what limited it."""
+
+
+@dataclass(frozen=True)
 class JogStep:
     """Result of :meth:`JogController.step`.
 
@@ -62,7 +82,8 @@ class JogStep:
     respect the velocity limits (1 = as commanded); ``null_space_scale`` in [0, 1], the
     share of the null-space motion kept within the velocity limits (the task has
     priority); ``limited_joints`` joints stopped at a position limit; ``frame_degenerate``
-    a moving frame F_f was undefined (eq. 9).
+    a moving frame F_f was undefined (eq. 9); ``guard`` the :class:`GuardReport` of the
+    controller's guard (None without one).
     """
 
     q: np.ndarray
@@ -75,6 +96,12 @@ class JogStep:
     null_space_scale: float
     limited_joints: tuple[str, ...]
     frame_degenerate: bool = False
+    guard: GuardReport | None = None
+
+    @property
+    def guarded(self) -> bool:
+        """The guard slowed or halted this step."""
+        return self.guard is not None and self.guard.scale < 1.0
 
     @property
     def damped(self) -> bool:
@@ -114,7 +141,8 @@ class JogController:
     leaves the task coordinates still to ~1e-12 instead of O(|qdot dt|^2));
     ``joint_limit_gain`` k_q adds the joint-centring term -1/2 k_q sum ((q_i - m_i) / h_i)^2
     (m_i, h_i the middle and half range of joint i) to w in the null space (0: off, as in the
-    report; useful for long paths that would park a joint on its limit).
+    report; useful for long paths that would park a joint on its limit); ``guard`` checks
+    each planned step and may slow or halt it (:class:`Guard`).
     """
 
     def __init__(
@@ -138,6 +166,7 @@ class JogController:
         optimize: bool = True,
         corrector: bool = True,
         joint_limit_gain: float = 0.0,
+        guard: Guard | None = None,
     ) -> None:
         model = robot.model if isinstance(robot, pin.RobotWrapper) else robot
         if not isinstance(model, pin.Model):
@@ -187,6 +216,9 @@ class JogController:
         self.optimize = bool(optimize)
         self.corrector = bool(corrector)
         self.joint_limit_gain = _positive("joint_limit_gain", joint_limit_gain, zero=True)
+        if guard is not None and not callable(getattr(guard, "check", None)):
+            raise ParameterError(f"guard must have a check(q, q_next) method, got {guard!r}")
+        self.guard = guard
         joint_names = list(model.names)[1:]
         self.joint_names = tuple(joint_names)
         self._locked = np.zeros(model.nv, dtype=bool)
@@ -363,6 +395,12 @@ class JogController:
         if self.corrector:
             q_next = self._correct(q, q_next, jac, qdot * dt, states, solution, dt)
             qdot = (q_next - q) / dt
+        report = None
+        if self.guard is not None:
+            report = self.guard.check(q, q_next)
+            if report.scale < 1.0:  # slow down along the same direction (or halt)
+                qdot = qdot * report.scale
+                q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)
         self._previous = states
         self._last_q = q_next.copy()
         return JogStep(
@@ -378,6 +416,7 @@ class JogController:
             if limited.any()
             else (),
             frame_degenerate=degenerate,
+            guard=report,
         )
 
     def _correct(self, q, q_next, jac, dq, states, solution: _Solution, dt) -> np.ndarray:
