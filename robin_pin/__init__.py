@@ -11,7 +11,7 @@ from robin_pin.exceptions import (
     SingularityError,
 )
 from robin_pin.jog import JogController, JogStep, alternative_controller, conventional_controller
-from robin_pin.objective import CircularObstacle, Objective
+from robin_pin.objective import CircularObstacle, InletObstacle, Objective
 from robin_pin.scenario import Scenario, load_scenario
 
 __all__ = [
@@ -20,6 +20,7 @@ __all__ = [
     "CircularObstacle",
     "ConfigurationError",
     "FrameError",
+    "InletObstacle",
     "JogController",
     "JogStep",
     "Objective",

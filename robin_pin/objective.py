@@ -69,6 +69,20 @@ class CircularObstacle:
 
 
 @dataclass(frozen=True)
+class InletObstacle(CircularObstacle):
+    """The exact envelope of a perpendicular branch inlet in the developed view: branch axis
+    at (l, z) [m], branch ``radius`` r [m] < R, weight w_j^*.
+
+    The circle of :class:`CircularObstacle` stands in for the inlet's intersection curve
+    (z - z0)^2 + R^2 sin^2((l - l0) / R) = r^2, which is close to a circle only when r << R.
+    Here the squared distance d^2 of a point to the centre is replaced by s^2 = (z - z0)^2 +
+    R^2 S(u), S = sin^2 u for cos u >= 0 (and 1 behind the branch), u = (l - l0) / R: the
+    squared distance of the surface point from the branch axis, so s - r is the exact
+    clearance on the surface. A link's term uses the minimiser of s^2 on it (interior only).
+    """
+
+
+@dataclass(frozen=True)
 class ObjectiveTerms:
     """The parts of w(q) at one configuration.
 
@@ -126,14 +140,22 @@ class Objective:
         margin: float = 0.02,
     ) -> None:
         self.radius = check_radius(radius)
+        self.margin = margin = _finite("margin", margin, non_negative=True)
         if isinstance(obstacles, CircularObstacle | str) or not isinstance(obstacles, Iterable):
             raise ParameterError(
                 f"obstacles must be a sequence of CircularObstacle, got {obstacles!r}"
             )
         obstacles = tuple(obstacles)
         for obstacle in obstacles:
-            if not isinstance(obstacle, CircularObstacle):
-                raise ParameterError(f"obstacles must be CircularObstacle, got {obstacle!r}")
+            if not isinstance(obstacle, CircularObstacle | InletObstacle):
+                raise ParameterError(
+                    f"obstacles must be CircularObstacle or InletObstacle, got {obstacle!r}"
+                )
+            if isinstance(obstacle, InletObstacle) and obstacle.radius + margin >= self.radius:
+                raise ParameterError(
+                    f"inlet radius {obstacle.radius!r} m + margin {margin!r} m must stay below "
+                    f"the pipe radius {self.radius!r} m ({obstacle!r})"
+                )
             if obstacle.radius >= math.pi * self.radius:
                 raise ParameterError(
                     f"obstacle radius {obstacle.radius!r} m is not below pi R = "
@@ -145,8 +167,8 @@ class Objective:
             raise ParameterError(f"n_points must be >= 1, got {n_points!r}")
         self.height_weights = _weights("height_weights", height_weights, n_points)
         self.obstacle_weights = _weights("obstacle_weights", obstacle_weights, n_points)
-        self.margin = _finite("margin", margin, non_negative=True)
         self._centres = np.array([[o.l, o.z] for o in self.obstacles]).reshape(-1, 2)
+        self._inlet = np.array([isinstance(o, InletObstacle) for o in self.obstacles], dtype=bool)
         self._radii = np.array([o.radius for o in self.obstacles], dtype=float)
         weights = np.array([[o.weight] for o in self.obstacles], dtype=float).reshape(-1, 1)
         self._r2 = self._radii**2
@@ -171,6 +193,7 @@ class Objective:
             self._r2,
             self._span,
             self._weight,
+            self._inlet,
             self.margin == 0.0,
         )
         if rho_min < SINGULAR_TOLERANCE:
@@ -208,11 +231,12 @@ _NO_JACOBIAN = np.zeros((0, 3, 0))
 
 @njit(cache=True)
 def _objective_kernel(
-    origins, jac, radius, h_star, k2, centres, reach2, r2, span, weight, report_form
+    origins, jac, radius, h_star, k2, centres, reach2, r2, span, weight, inlet, report_form
 ):  # pragma: no cover - compiled
     """w2, w1, w3, the squared distances and dw/dq (eq. 23-30) in one pass over the P
     points, P - 1 links and m obstacles; jac (P, 3, n) or (0, 3, 0) for no gradient.
-    The penalty f of d^2 is d^2 - r^2 (report_form) or -(r_m^2 - d^2)^2 / (r_m^2 - r^2)."""
+    The penalty f of d^2 is d^2 - r^2 (report_form) or -(r_m^2 - d^2)^2 / (r_m^2 - r^2);
+    for an ``inlet`` obstacle d^2 is s^2, the squared distance from the branch axis."""
     count = origins.shape[0]
     points = np.empty((count, 3))
     rho = np.empty(count)
@@ -245,11 +269,19 @@ def _objective_kernel(
                 seg2 = sl * sl + sz * sz
                 if seg2 > 0.0:
                     k = -(al * sl + az * sz) / seg2
-            kc = min(max(k, 0.0), 1.0)
-            cl, cz = al + kc * sl, az + kc * sz  # closest point relative to S_j
-            dd = cl * cl + cz * cz
+            if inlet[j]:  # exact envelope: the minimiser of s^2 on the link, interior only
+                if i >= count:
+                    k = _inlet_segment_minimum(al, az, sl, sz, radius, period)
+                kc = k
+                dd, cl, cz = _inlet_distance2(al + k * sl, az + k * sz, radius, period)
+                inside = i < count or 0.0 < k < 1.0
+            else:
+                kc = min(max(k, 0.0), 1.0)
+                cl, cz = al + kc * sl, az + kc * sz  # closest point relative to S_j
+                dd = cl * cl + cz * cz  # and (cl, cz) = grad(d^2) / 2
+                inside = 0.0 <= k <= 1.0
             d2[j, i] = dd
-            if dd >= reach2[j] or k < 0.0 or k > 1.0:
+            if dd >= reach2[j] or not inside:
                 continue
             if report_form:
                 f, fp = dd - r2[j], 1.0
@@ -277,3 +309,56 @@ def _objective_kernel(
             grad[col] += cx * jac[i, 0, col] + cy * jac[i, 1, col] + cz * jac[i, 2, col]
     rho_min = rho.min() if count else math.inf
     return points, rho_min, w1, w2, w3, d2, grad
+
+
+@njit(cache=True)
+def _inlet_distance2(dl, dz, radius, period):  # pragma: no cover - compiled
+    """s^2 = dz^2 + R^2 S(u), u = dl / R (dl wrapped), S = sin^2 u where cos u >= 0 and 1
+    behind the branch, and grad(s^2) / 2 in (l, z)."""
+    half = 0.5 * period
+    u = ((dl + half) % period - half) / radius
+    c = math.cos(u)
+    if c < 0.0:
+        return dz * dz + radius * radius, 0.0, dz
+    sn = math.sin(u)
+    return dz * dz + radius * radius * sn * sn, radius * sn * c, dz
+
+
+@njit(cache=True)
+def _inlet_segment_minimum(al, az, sl, sz, radius, period):  # pragma: no cover - compiled
+    """k in [0, 1] minimising s^2 on the link (al, az) + k (sl, sz): s^2 is not convex
+    along a link, so bracket on 33 samples and refine with safeguarded Newton steps."""
+    samples = 33
+    best, best_value = 0, math.inf
+    for n in range(samples):
+        k = n / (samples - 1)
+        value = _inlet_distance2(al + k * sl, az + k * sz, radius, period)[0]
+        if value < best_value:
+            best, best_value = n, value
+    lo, hi = max(best - 1, 0) / (samples - 1), min(best + 1, samples - 1) / (samples - 1)
+    k = best / (samples - 1)
+    half = 0.5 * period
+    for _ in range(50):
+        _, gl, gz = _inlet_distance2(al + k * sl, az + k * sz, radius, period)
+        slope = 2.0 * (gl * sl + gz * sz)
+        u = ((al + k * sl + half) % period - half) / radius
+        curvature = 2.0 * sz * sz
+        if math.cos(u) >= 0.0:
+            curvature += 2.0 * sl * sl * math.cos(2.0 * u)
+        if slope > 0.0:
+            hi = k
+        elif slope < 0.0:
+            lo = k
+        else:
+            break
+        new = k - slope / curvature if curvature > 0.0 else 0.5 * (lo + hi)
+        if not lo < new < hi:
+            new = 0.5 * (lo + hi)
+        if abs(new - k) < 1e-15:
+            break
+        k = new
+    value = _inlet_distance2(al + k * sl, az + k * sz, radius, period)[0]
+    for end in (0.0, 1.0):  # an end point is the point term's business
+        if _inlet_distance2(al + end * sl, az + end * sz, radius, period)[0] < value:
+            return end
+    return k

@@ -22,7 +22,7 @@ import tomllib
 from robin_pin.description import PARAMETERS, VARIANTS, check_parameters, load
 from robin_pin.exceptions import RobinError, ScenarioError
 from robin_pin.jog import JogController, alternative_controller, conventional_controller
-from robin_pin.objective import CircularObstacle
+from robin_pin.objective import CircularObstacle, InletObstacle
 
 MODES: tuple[str, ...] = ("developed_view", "conventional", "alternative")
 #: Task dimension of each controller mode.
@@ -41,7 +41,9 @@ CONTROLLER_KEYS: dict[str, type | tuple[type, ...]] = {
     "dt": float,
     "joint_limit_gain": float,
 }
-OBSTACLE_KEYS = {"l": float, "z": float, "radius": float, "weight": float}
+OBSTACLE_KEYS = {"l": float, "z": float, "radius": float, "weight": float, "shape": str}
+#: Obstacle shapes of a scenario file: the report's circle or the exact inlet envelope.
+SHAPES = {"circle": CircularObstacle, "inlet": InletObstacle}
 #: Most control steps a scenario's script may take.
 MAX_STEPS = 10_000_000
 SECTIONS = ("name", "description", "robot", "controller", "obstacles", "start", "script")
@@ -201,8 +203,13 @@ def _obstacles(source: str, raw: Any) -> tuple[CircularObstacle, ...]:
             for k in ("l", "z", "radius")
         }
         values["weight"] = _typed(source, f"{key}.weight", table.get("weight", 1.0), float)
+        shape = _typed(source, f"{key}.shape", table.get("shape", "circle"), str)
+        if shape not in SHAPES:
+            raise ScenarioError(
+                f"{_where(source, key)}.shape {shape!r} is not one of {', '.join(SHAPES)}"
+            )
         try:
-            out.append(CircularObstacle(**values))
+            out.append(SHAPES[shape](**values))
         except RobinError as error:
             raise ScenarioError(f"{_where(source, key)}: {error}") from error
     return tuple(out)

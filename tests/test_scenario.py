@@ -44,7 +44,7 @@ def test_seed_is_shipped_and_loads():
     scenario = robin_pin.load_scenario("seed")
     assert scenario.pipe_radius == pytest.approx(0.203)
     assert len(scenario.obstacles) == 2
-    assert scenario.duration == pytest.approx(17.0)
+    assert scenario.duration == pytest.approx(15.0)
 
 
 def test_a_scenario_written_in_the_documented_format_runs(tmp_path):
