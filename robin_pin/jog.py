@@ -229,6 +229,9 @@ class JogController:
         self._frames = tuple(dict.fromkeys(f for task in self.tasks for f in task.frames))
         self._frame_ids = [frame_id(model, name) for name in self._frames]
         self._task_index = [tuple(self._frames.index(f) for f in t.frames) for t in self.tasks]
+        # data.oMf[i] and its translation are views that follow every kinematics pass
+        self._placements = [self.data.oMf[i] for i in self._frame_ids]
+        self._point_origins = [self.data.oMf[i].translation for i in self._point_ids]
         self.labels = tuple(label for task in self.tasks for label in task.labels)
         self.dim = len(self.labels)
         self._bounds = np.cumsum([len(task.labels) for task in self.tasks])[:-1]
@@ -275,14 +278,14 @@ class JogController:
     def _task_frames(self, jacobians: bool = True) -> tuple[list, list]:
         """Placements (and LWA frame Jacobians) of the task frames, in :attr:`_frames` order."""
         model, data = self.model, self.data
-        placements = [data.oMf[i] for i in self._frame_ids]
+        placements = self._placements  # live views into data.oMf
         if not jacobians:
             return placements, []
         return placements, [pin.getFrameJacobian(model, data, i, LWA) for i in self._frame_ids]
 
     def _point_data(self) -> tuple[np.ndarray, np.ndarray]:
         model, data = self.model, self.data
-        origins = np.array([data.oMf[i].translation for i in self._point_ids])
+        origins = np.array(self._point_origins)  # live views into data.oMf
         jacobians = np.array(
             [pin.getFrameJacobian(model, data, i, LWA)[:3] for i in self._point_ids]
         )
@@ -423,7 +426,7 @@ class JogController:
         """Newton corrections at ``q_next`` so that the task moves by ``jac @ dq`` (what the
         linear model promised): a null-space step then leaves the task still and a jogged
         coordinate moves as commanded, up to O(|dq|^3) after one correction; another one is
-        made while |last correction| |dq| > 1e-12 (three at most: the Jacobian at q is
+        made while |last correction| |dq| > 1e-11 (three at most: the Jacobian at q is
         reused, so each one gains a factor ~|dq|). A correction that would cross a position
         or velocity limit is not applied."""
         model, data = self.model, self.data
@@ -455,7 +458,7 @@ class JogController:
                 return q_next
             q_next = corrected
             # the Jacobian at q is reused: the next residual is about |change| |dq|
-            if np.abs(change).max() * reach <= 1e-12:
+            if np.abs(change).max() * reach <= 1e-11:
                 break
         return q_next
 
