@@ -24,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 import xacro
 
+from robin_pin.checks import real
 from robin_pin.exceptions import ParameterError
 
 VARIANTS: tuple[str, ...] = ("full", "conventional", "alternative")
@@ -62,15 +63,6 @@ def default_parameters() -> dict[str, float]:
     out: dict[str, float] = {name: float(args[name]) for name in ("pipe_radius", *LENGTHS, *LIMITS)}
     out["cells"] = int(args["cells"])
     return out
-
-
-def _positive_finite(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ParameterError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value) or value <= 0.0:
-        raise ParameterError(f"{name} must be finite and > 0, got {value!r}")
-    return value
 
 
 def _base_mappings(base: object) -> dict[str, str]:
@@ -120,7 +112,7 @@ def _mappings(variant: str, params: dict[str, object]) -> tuple[tuple[str, str],
                 raise ParameterError(f"cells must be at most {MAX_CELLS}, got {value!r}")
             values["cells"] = int(value)
         else:
-            values[name] = _positive_finite(name, value)
+            values[name] = real(name, value, positive=True)
     if variant != "alternative" and values["L1"] <= values["pipe_radius"]:
         raise ParameterError(
             f"L1 = {values['L1']!r} m must exceed pipe_radius = {values['pipe_radius']!r} m "

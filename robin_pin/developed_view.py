@@ -20,6 +20,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from robin_pin.checks import real
 from robin_pin.exceptions import ParameterError, SingularityError
 from robin_pin.kinematics import cross
 
@@ -31,12 +32,7 @@ SINGULAR_TOLERANCE = 1e-9
 
 def check_radius(radius: object) -> float:
     """The pipe radius R [m] as a positive finite float, or a ParameterError."""
-    if isinstance(radius, bool) or not isinstance(radius, int | float | np.floating | np.integer):
-        raise ParameterError(f"pipe radius must be a real number, got {radius!r}")
-    radius = float(radius)
-    if not math.isfinite(radius) or radius <= 0.0:
-        raise ParameterError(f"pipe radius must be finite and > 0, got {radius!r}")
-    return radius
+    return real("pipe radius", radius, positive=True)
 
 
 def _rho(origins: np.ndarray) -> np.ndarray:

@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
+from robin_pin.checks import real
 from robin_pin.developed_view import COORDINATES, check_radius
 from robin_pin.exceptions import ConfigurationError, ParameterError
 from robin_pin.kinematics import LWA, check_vector, frame_id
@@ -116,15 +117,6 @@ class JogStep:
         return bool(self.limited_joints)
 
 
-def _positive(name: str, value: object, *, zero: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise ParameterError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value) or value < 0.0 or (value == 0.0 and not zero):
-        raise ParameterError(f"{name} must be finite and {'>=' if zero else '>'} 0, got {value!r}")
-    return value
-
-
 class JogController:
     """Developed-view JOG of ``frame`` with null-space optimisation of w(q) (eq. 11, 30).
 
@@ -209,13 +201,13 @@ class JogController:
             obstacle_weights=obstacle_weights,
             margin=margin,
         )
-        self.null_space_gain = _positive("null_space_gain", null_space_gain, zero=True)
-        self.feedback_gain = _positive("feedback_gain", feedback_gain, zero=True)
-        self.damping_threshold = _positive("damping_threshold", damping_threshold)
-        self.max_damping = _positive("max_damping", max_damping, zero=True)
+        self.null_space_gain = real("null_space_gain", null_space_gain, non_negative=True)
+        self.feedback_gain = real("feedback_gain", feedback_gain, non_negative=True)
+        self.damping_threshold = real("damping_threshold", damping_threshold, positive=True)
+        self.max_damping = real("max_damping", max_damping, non_negative=True)
         self.optimize = bool(optimize)
         self.corrector = bool(corrector)
-        self.joint_limit_gain = _positive("joint_limit_gain", joint_limit_gain, zero=True)
+        self.joint_limit_gain = real("joint_limit_gain", joint_limit_gain, non_negative=True)
         if guard is not None and not callable(getattr(guard, "check", None)):
             raise ParameterError(f"guard must have a check(q, q_next) method, got {guard!r}")
         self.guard = guard
@@ -359,7 +351,7 @@ class JogController:
         """
         q = self._check_q(q)
         xdot = check_vector(xdot, self.dim, "xdot")
-        dt = _positive("dt", dt)
+        dt = real("dt", dt, positive=True)
         if self._last_q is None or (q != self._last_q).any():
             self.reset()
         self._kinematics(q)

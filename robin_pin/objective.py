@@ -30,21 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from robin_pin.checks import real
 from robin_pin.developed_view import SINGULAR_TOLERANCE, check_radius, point_coordinates
 from robin_pin.exceptions import ParameterError
-
-
-def _finite(name: str, value: object, *, positive: bool = False, non_negative: bool = False):
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise ParameterError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ParameterError(f"{name} must be finite, got {value!r}")
-    if positive and value <= 0.0:
-        raise ParameterError(f"{name} must be > 0, got {value!r}")
-    if non_negative and value < 0.0:
-        raise ParameterError(f"{name} must be >= 0, got {value!r}")
-    return value
 
 
 @dataclass(frozen=True)
@@ -60,12 +48,10 @@ class CircularObstacle:
     weight: float = 1.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "l", _finite("obstacle l", self.l))
-        object.__setattr__(self, "z", _finite("obstacle z", self.z))
-        object.__setattr__(self, "radius", _finite("obstacle radius", self.radius, positive=True))
-        object.__setattr__(
-            self, "weight", _finite("obstacle weight", self.weight, non_negative=True)
-        )
+        object.__setattr__(self, "l", real("obstacle l", self.l))
+        object.__setattr__(self, "z", real("obstacle z", self.z))
+        object.__setattr__(self, "radius", real("obstacle radius", self.radius, positive=True))
+        object.__setattr__(self, "weight", real("obstacle weight", self.weight, non_negative=True))
 
 
 @dataclass(frozen=True)
@@ -140,7 +126,7 @@ class Objective:
         margin: float = 0.02,
     ) -> None:
         self.radius = check_radius(radius)
-        self.margin = margin = _finite("margin", margin, non_negative=True)
+        self.margin = margin = real("margin", margin, non_negative=True)
         if isinstance(obstacles, CircularObstacle | str) or not isinstance(obstacles, Iterable):
             raise ParameterError(
                 f"obstacles must be a sequence of CircularObstacle, got {obstacles!r}"
@@ -162,7 +148,7 @@ class Objective:
                     f"{math.pi * self.radius!r} m: the circle would cover the pipe ({obstacle!r})"
                 )
         self.obstacles = obstacles
-        self.h_star = _finite("h_star", h_star, non_negative=True)
+        self.h_star = real("h_star", h_star, non_negative=True)
         if n_points < 1:
             raise ParameterError(f"n_points must be >= 1, got {n_points!r}")
         self.height_weights = _weights("height_weights", height_weights, n_points)

@@ -50,6 +50,7 @@ with warnings.catch_warnings():  # meshcat 0.3 imports the deprecated zmq.eventl
     from meshcat.animation import Animation
     from pinocchio.visualize import MeshcatVisualizer
 
+from robin_pin.checks import real
 from robin_pin.description import default_parameters
 from robin_pin.developed_view import check_radius, developed_view, point_coordinates, wrap_l
 from robin_pin.exceptions import ConfigurationError, ParameterError, RobinError, SingularityError
@@ -392,10 +393,10 @@ class RobinViewer:
             raise ParameterError(f"robot must be a pin.RobotWrapper, got {robot!r}")
         radius = default_parameters()["pipe_radius"] if pipe_radius is None else pipe_radius
         self.radius = check_radius(radius)
-        self.h_star = None if h_star is None else _positive("h_star", h_star, strict=False)
-        self.pipe_length = _positive("pipe_length", pipe_length)
-        self.branch_length = _positive("branch_length", branch_length)
-        self.view_gap = _positive("view_gap", view_gap, strict=False)
+        self.h_star = None if h_star is None else real("h_star", h_star, non_negative=True)
+        self.pipe_length = real("pipe_length", pipe_length, positive=True)
+        self.branch_length = real("branch_length", branch_length, positive=True)
+        self.view_gap = real("view_gap", view_gap, non_negative=True)
         if isinstance(trail_length, bool) or not isinstance(trail_length, int) or trail_length < 2:
             raise ParameterError(f"trail_length must be an integer >= 2, got {trail_length!r}")
         if isinstance(points, str) or len(points) < 1:
@@ -419,7 +420,7 @@ class RobinViewer:
             zs = [self.data.oMf[i].translation[2] for i in self.point_ids]
             zs += [o.z for o in self.obstacles]
             pipe_centre = 0.5 * (min(zs) + max(zs))
-        self.pipe_centre = _finite("pipe_centre", pipe_centre)
+        self.pipe_centre = real("pipe_centre", pipe_centre)
         self._trail: deque[np.ndarray] = deque(maxlen=trail_length)
         self._colours: dict[str, int] = {}
         self._heading_visible = True
@@ -745,7 +746,7 @@ class RobinViewer:
         configuration, and :meth:`static_html` then holds the animation. Returns the number
         of frames.
         """
-        dt = _positive("dt", dt)
+        dt = real("dt", dt, positive=True)
         qs = []
         for k, q in enumerate(trajectory):
             try:
@@ -864,19 +865,3 @@ def save_animation_html(
     viewer_options.setdefault("verbose", False)
     with RobinViewer(robot, **viewer_options) as viewer:
         return viewer.save_html(path, trajectory, dt)
-
-
-def _finite(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise ParameterError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ParameterError(f"{name} must be finite, got {value!r}")
-    return value
-
-
-def _positive(name: str, value: object, strict: bool = True) -> float:
-    value = _finite(name, value)
-    if value < 0.0 or (strict and value == 0.0):
-        raise ParameterError(f"{name} must be {'>' if strict else '>='} 0, got {value!r}")
-    return value

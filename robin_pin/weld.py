@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from robin_pin.checks import real
 from robin_pin.developed_view import check_radius, point_coordinates, unwrap_l, wrap_l
 from robin_pin.exceptions import ParameterError, RobinError, ScenarioError
 from robin_pin.jog import JogController
@@ -73,19 +74,6 @@ CHAIN_FRAMES: tuple[str, ...] = ("dh_2", "dh_4", "dh_6", "dh_8", "dh_10", "dh_13
 
 
 # -- checks ---------------------------------------------------------------------------------
-def _real(name: str, value: object, *, positive: bool = False, non_negative: bool = False):
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise ParameterError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ParameterError(f"{name} must be finite, got {value!r}")
-    if positive and value <= 0.0:
-        raise ParameterError(f"{name} must be > 0, got {value!r}")
-    if non_negative and value < 0.0:
-        raise ParameterError(f"{name} must be >= 0, got {value!r}")
-    return value
-
-
 def _set(obj: object, name: str, value: object) -> None:
     object.__setattr__(obj, name, value)
 
@@ -129,8 +117,8 @@ class CircumferentialWeld:
     l_start: float = 0.0
 
     def __post_init__(self) -> None:
-        _set(self, "z", _real("circumferential weld z", self.z))
-        _set(self, "l_start", _real("circumferential weld l_start", self.l_start))
+        _set(self, "z", real("circumferential weld z", self.z))
+        _set(self, "l_start", real("circumferential weld l_start", self.l_start))
 
     def centreline(self, pipe_radius: float, spacing: float) -> Centreline:
         u = _stations(2.0 * math.pi * check_radius(pipe_radius), spacing)
@@ -147,7 +135,7 @@ class LongitudinalWeld:
 
     def __post_init__(self) -> None:
         for name in ("l", "z_start", "z_end"):
-            _set(self, name, _real(f"longitudinal weld {name}", getattr(self, name)))
+            _set(self, name, real(f"longitudinal weld {name}", getattr(self, name)))
         if self.z_end <= self.z_start:
             raise ParameterError(
                 f"longitudinal weld z_end = {self.z_end!r} must exceed z_start = {self.z_start!r}"
@@ -181,12 +169,12 @@ class SaddleWeld:
     start_deg: float | None = None
 
     def __post_init__(self) -> None:
-        _set(self, "l", _real("saddle weld l", self.l))
-        _set(self, "z", _real("saddle weld z", self.z))
-        _set(self, "branch_radius", _real("branch_radius", self.branch_radius, positive=True))
+        _set(self, "l", real("saddle weld l", self.l))
+        _set(self, "z", real("saddle weld z", self.z))
+        _set(self, "branch_radius", real("branch_radius", self.branch_radius, positive=True))
         if self.start_deg is None:
             _set(self, "start_deg", 90.0 if self.z >= 0.0 else -90.0)
-        _set(self, "start_deg", _real("saddle weld start_deg", self.start_deg))
+        _set(self, "start_deg", real("saddle weld start_deg", self.start_deg))
 
     def centreline(self, pipe_radius: float, spacing: float) -> Centreline:
         R = check_radius(pipe_radius)
@@ -229,8 +217,8 @@ class ScanPattern:
     def __post_init__(self) -> None:
         if self.kind not in PATTERNS:
             raise ParameterError(f"scan pattern {self.kind!r} is not one of {', '.join(PATTERNS)}")
-        _set(self, "band_width", _real("band_width", self.band_width, non_negative=True))
-        _set(self, "step", _real("step", self.step, non_negative=True))
+        _set(self, "band_width", real("band_width", self.band_width, non_negative=True))
+        _set(self, "step", real("step", self.step, non_negative=True))
         if self.kind == "raster" and (self.band_width <= 0.0 or self.step <= 0.0):
             raise ParameterError(
                 f"a raster needs band_width > 0 and step > 0, got {self.band_width!r}, "
@@ -263,19 +251,17 @@ class Weld:
             raise ParameterError(f"weld geometry must be a weld class, got {self.geometry!r}")
         if not isinstance(self.pattern, ScanPattern):
             raise ParameterError(f"weld pattern must be a ScanPattern, got {self.pattern!r}")
-        _set(self, "height", _real("weld height", self.height))
-        _set(self, "heading", _real("weld heading", self.heading))
-        _set(self, "standoff", _real("weld standoff", self.standoff))
+        _set(self, "height", real("weld height", self.height))
+        _set(self, "heading", real("weld heading", self.heading))
+        _set(self, "standoff", real("weld standoff", self.standoff))
         _set(self, "reverse", bool(self.reverse))
         if self.speed is not None:
-            _set(self, "speed", _real("weld speed", self.speed, positive=True))
+            _set(self, "speed", real("weld speed", self.speed, positive=True))
         points = []
         for i, point in enumerate(self.approach):
             if len(point) != 2:
                 raise ParameterError(f"approach[{i}] must be (l, z), got {point!r}")
-            points.append(
-                (_real(f"approach[{i}].l", point[0]), _real(f"approach[{i}].z", point[1]))
-            )
+            points.append((real(f"approach[{i}].l", point[0]), real(f"approach[{i}].z", point[1])))
         _set(self, "approach", tuple(points))
 
     @property
@@ -493,7 +479,7 @@ def plan_path(
     bridged by a transit arc round the inlet, at least ``clearance`` [m] outside the circle
     in its middle. ParameterError if the whole path is blocked."""
     radius = check_radius(pipe_radius)
-    spacing = _real("spacing", spacing, positive=True)
+    spacing = real("spacing", spacing, positive=True)
     line = weld.geometry.centreline(radius, spacing)
     pieces = _pieces(weld, line, spacing)
     if weld.reverse:
@@ -572,7 +558,7 @@ class TimeLaw:
 
     def __post_init__(self) -> None:
         for name in ("speed", "alpha_rate", "acceleration"):
-            _set(self, name, _real(name, getattr(self, name), positive=True))
+            _set(self, name, real(name, getattr(self, name), positive=True))
 
 
 def time_law(path: WeldPath, law: TimeLaw) -> np.ndarray:
@@ -1021,13 +1007,13 @@ class InspectionSettings:
             "bypass_clearance",
             "joint_speed_share",
         ):
-            _set(self, name, _real(name, getattr(self, name), positive=True))
+            _set(self, name, real(name, getattr(self, name), positive=True))
         if self.joint_speed_share > 1.0:
             raise ParameterError(f"joint_speed_share must be <= 1, got {self.joint_speed_share!r}")
         _set(
             self,
             "clearance_3d_period",
-            _real("clearance_3d_period", self.clearance_3d_period, non_negative=True),
+            real("clearance_3d_period", self.clearance_3d_period, non_negative=True),
         )
 
 

@@ -130,8 +130,8 @@ def test_distances_wrap_round_the_pipe():
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"radius": -0.05}, "obstacle radius must be > 0, got -0.05"),
-        ({"weight": -1.0}, "obstacle weight must be >= 0, got -1.0"),
+        ({"radius": -0.05}, "obstacle radius must be finite and > 0, got -0.05"),
+        ({"weight": -1.0}, "obstacle weight must be finite and >= 0, got -1.0"),
         ({"l": float("nan")}, "obstacle l must be finite, got nan"),
         ({"z": "0"}, "obstacle z must be a real number"),
     ],
@@ -145,5 +145,5 @@ def test_bad_obstacles_are_named(kwargs, match):
 def test_bad_weights_are_named(full_robot):
     with pytest.raises(robin_pin.ParameterError, match=r"height_weights\[2\] = -1.0"):
         JogController(full_robot, RADIUS, height_weights=[1, 1, -1, 1, 1])
-    with pytest.raises(robin_pin.ParameterError, match="margin must be >= 0"):
+    with pytest.raises(robin_pin.ParameterError, match="margin must be finite and >= 0"):
         JogController(full_robot, RADIUS, margin=-0.01)
