@@ -42,7 +42,14 @@ import pinocchio as pin
 from robin_pin.description import load
 from robin_pin.developed_view import COORDINATES
 from robin_pin.exceptions import ParameterError, RobinError, ScenarioError
-from robin_pin.jog import JogController, JogStep, alternative_controller, conventional_controller
+from robin_pin.jog import (
+    Guard,
+    GuardReport,
+    JogController,
+    JogStep,
+    alternative_controller,
+    conventional_controller,
+)
 from robin_pin.runs import Run
 from robin_pin.scenario import Scenario
 
@@ -389,8 +396,10 @@ class Status:
     the smallest clearance [m] of the extremal points and links to the obstacles (inf with
     none); the smallest singular value of the task Jacobian (nan before the first step);
     the active limits (``v`` velocity, ``damp`` damping, ``j<k>`` joint k at a position
-    limit, numbered as in the full robot); the jogged axes; the null-space optimisation
-    (None where the mode has none); the speed factor."""
+    limit, numbered as in the full robot, ``guard``/``halt`` the 3D guard slowed/halted the
+    step); the jogged axes; the null-space optimisation (None where the mode has none); the
+    speed factor; the 3D ``guard`` report of the last step (None without a guard), shown as
+    ``3d=<clearance>(<link>-<object>)``."""
 
     mode: str
     coordinates: tuple[float, float, float, float]
@@ -400,6 +409,7 @@ class Status:
     jog: str
     null_space: bool | None
     speed: float
+    guard: GuardReport | None = None
 
     def line(self, width: int | None = None) -> str:
         """The status as one line of at most ``width`` characters: the last fields (speed,
@@ -414,6 +424,11 @@ class Status:
             f"alpha={alpha:+.4f}",
             f"clr={self.clearance:+.3f}",
             f"smin={self.sigma_min:.4f}",
+            *(
+                [f"3d={self.guard.clearance:+.4f}({self.guard.closest.replace(' ', '')})"]
+                if self.guard is not None
+                else []
+            ),
             f"lim={','.join(self.limits) or '-'}",
             f"jog={self.jog}",
             f"ns={ns}",
@@ -431,6 +446,7 @@ class Status:
 STATUS_PATTERN = re.compile(
     r"\[(?P<mode>\w+)\] l=(?P<l>[-+.\dnaif]+) z=(?P<z>[-+.\dnaif]+) h=(?P<h>[-+.\dnaif]+) "
     r"alpha=(?P<alpha>[-+.\dnaif]+) clr=(?P<clr>[-+.\dnaif]+) smin=(?P<smin>[-+.\dnaif]+)"
+    r"(?: 3d=(?P<d3>[-+.\dnaif]+)\((?P<closest>[^\s)]*)\))?"
     r"(?: lim=(?P<lim>[^\s\x1b]+))?(?: jog=(?P<jog>[^\s\x1b]+))?(?: ns=(?P<ns>[^\s\x1b]+))?"
     r"(?: v=x(?P<v>[\d.]+))?"
 )
@@ -443,7 +459,7 @@ def parse_status(text: str) -> dict[str, str | float] | None:
     if not matches:
         return None
     out = {k: v for k, v in matches[-1].groupdict().items() if v is not None}
-    for key in ("l", "z", "h", "alpha", "clr", "smin", "v"):
+    for key in ("l", "z", "h", "alpha", "clr", "smin", "d3", "v"):
         if key in out:
             out[key] = float(out[key])
     return out
@@ -455,6 +471,8 @@ def _limits(step: JogStep | None, joint_offset: int) -> tuple[str, ...]:
     out = ["v"] if step.velocity_limited else []
     if step.damped:
         out.append("damp")
+    if step.guarded:
+        out.append("halt" if step.guard.scale == 0.0 else "guard")
     for name in step.limited_joints:
         index = name.removeprefix("joint_")
         out.append(f"j{int(index) + joint_offset}" if index.isdigit() else name)
@@ -588,6 +606,7 @@ def _status(
         jog=jog,
         null_space=null_space,
         speed=speed,
+        guard=None if step is None else step.guard,
     )
 
 
@@ -608,13 +627,20 @@ class JogSession:
       ``load("conventional")``; it moves joints 1..6 (q7 locked), the snake carried
       along, command [dl, dz, dh of O7, dalpha, dh3, dh5].
 
-    Every step is recorded (idle instants at 10 Hz) for :meth:`run`.
+    Every step is recorded (idle instants at 10 Hz) for :meth:`run`. A ``guard``
+    (e.g. :class:`robin_pin.clearance.ClearanceGuard`) checks the developed-view
+    controller's steps.
     """
 
     IDLE_RECORD_PERIOD = 0.1
     MOVED = 1e-9  # [rad] a smaller step counts as idle
 
-    def __init__(self, scenario: Scenario, robot: pin.RobotWrapper | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        robot: pin.RobotWrapper | None = None,
+        guard: Guard | None = None,
+    ) -> None:
         if scenario.variant != "full" or scenario.mode != "developed_view":
             raise ScenarioError(
                 f"{scenario.source or scenario.name}: the keyboard JOG needs a scenario of "
@@ -635,7 +661,7 @@ class JogSession:
         }
         self._params = dict(scenario.robot_parameters)
         self._controllers: dict[str, JogController] = {
-            "developed_view": scenario.controller(self.robot)
+            "developed_view": scenario.controller(self.robot, guard=guard)
         }
         conventional = load(
             "conventional", **{k: v for k, v in self._params.items() if k != "cells"}
@@ -750,15 +776,19 @@ class JogSession:
 class ScriptPlayer:
     """Plays a scenario's JOG script step by step with the scenario's controller (any mode),
     as :func:`robin_pin.runs.run_scenario` does; :meth:`run` gives what was played so far,
-    so an interrupted script still leaves its trajectory."""
+    so an interrupted script still leaves its trajectory; ``guard`` checks its steps."""
 
     def __init__(
-        self, scenario: Scenario, robot: pin.RobotWrapper | None = None, optimize: bool = True
+        self,
+        scenario: Scenario,
+        robot: pin.RobotWrapper | None = None,
+        optimize: bool = True,
+        guard: Guard | None = None,
     ) -> None:
         self.scenario = scenario
         self.robot = robot or scenario.load_robot()
         self.dt = scenario.dt
-        self.controller = scenario.controller(self.robot, optimize=optimize)
+        self.controller = scenario.controller(self.robot, optimize=optimize, guard=guard)
         self.q = scenario.start_configuration(self.robot)
         self.commands = [
             seg.xdot for seg in scenario.script for _ in range(round(seg.duration / self.dt))

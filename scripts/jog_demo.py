@@ -10,6 +10,9 @@ quit; a held key jogs, its release stops the motion within 0.1 s (a tap jogs for
 --key-delay). See docs/demo.md. --script plays the scenario's script (in real time with
 the viewer) and prints its summary with and without the null-space term. --out writes
 trajectory.csv, summary.txt and the plots; --html a self-contained animation of the run.
+--guard M guards the 13-DoF JOG (and the script) with the exact 3D clearance to the pipe and
+the inlets: slowed from M metres, halted 2 mm before contact; the status line shows the
+clearance and the closest link and object, the summary the smallest clearance.
 Ctrl-C at any moment keeps what was run (written to --out / --html), ends the browser
 view's server and restores the terminal.
 """
@@ -24,6 +27,7 @@ import sys
 from pathlib import Path
 
 from robin_pin import keyboard as kb
+from robin_pin.clearance import DEFAULT_STOP, ClearanceGuard
 from robin_pin.exceptions import RobinError
 from robin_pin.runs import Run, format_summaries, run_scenario, summarize, write_csv
 from robin_pin.scenario import load_scenario, shipped_scenarios
@@ -38,6 +42,18 @@ def _seconds(text: str) -> float:
         raise argparse.ArgumentTypeError(f"not a number of seconds: {text!r}") from None
     if not (math.isfinite(value) and 0.0 < value <= 5.0):
         raise argparse.ArgumentTypeError(f"must be in (0, 5] s, got {text!r}")
+    return value
+
+
+def _slow_distance(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a distance in metres: {text!r}") from None
+    if not (math.isfinite(value) and DEFAULT_STOP < value <= 1.0):
+        raise argparse.ArgumentTypeError(
+            f"must be in ({DEFAULT_STOP:g}, 1] m (above the halt distance), got {text!r}"
+        )
     return value
 
 
@@ -74,6 +90,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default=kb.KEY_TIMEOUT,
         metavar="S",
         help=f"a key counts as released after this long without a repeat [s] ({kb.KEY_TIMEOUT})",
+    )
+    parser.add_argument(
+        "--guard",
+        type=_slow_distance,
+        metavar="M",
+        help=f"3D guard: slow down from M m of exact clearance, halt at {DEFAULT_STOP:g} m "
+        "(e.g. 0.02; off by default)",
     )
     args = parser.parse_args(argv)
     if args.key_timeout > args.key_delay:
@@ -123,6 +146,25 @@ def _report(run: Run, compare: Run | None, scenario, player) -> str:
         f"min link clearance {s.min_link_clearance:+.4f} m, "
         f"max height error {s.max_height_error:.4f} m, "
         f"{s.limited_steps} recorded instants with a limit active"
+    )
+
+
+def _guard(args, scenario, robot) -> ClearanceGuard | None:
+    if args.guard is None:
+        return None
+    return ClearanceGuard.for_scenario(scenario, robot, slow=args.guard)
+
+
+def _guard_report(run: Run, guard, compare: Run | None, compare_guard) -> str:
+    """The smallest 3D clearance along the run(s) and the steps the guard slowed."""
+    if compare is None:
+        return guard.summary(run.q)
+    return "\n".join(
+        f"{head}: {g.summary(r.q)}"
+        for head, g, r in (
+            ("null-space on", guard, run),
+            ("null-space off", compare_guard, compare),
+        )
     )
 
 
@@ -188,8 +230,10 @@ def main(argv: list[str] | None = None) -> int:
                 f"{scenario.source}: the browser view and --html draw the full robot; this "
                 f"scenario is of variant {scenario.variant!r}: use --no-viewer, no --html"
             )
-        session = None if args.script else kb.JogSession(scenario, robot)
-        player = kb.ScriptPlayer(scenario, robot) if args.script else None
+        guard = _guard(args, scenario, robot)
+        session = None if args.script else kb.JogSession(scenario, robot, guard=guard)
+        player = kb.ScriptPlayer(scenario, robot, guard=guard) if args.script else None
+        compare_guard = _guard(args, scenario, robot) if args.script else None
     except RobinError as error:
         print(f"jog_demo: error: {error}", file=sys.stderr)
         return 2
@@ -212,7 +256,10 @@ def main(argv: list[str] | None = None) -> int:
                     kb.play_live(player, viewer)
                 else:
                     player.play()
-                compare = run_scenario(scenario, False, robot)
+                if compare_guard is None:
+                    compare = run_scenario(scenario, False, robot)
+                else:  # the same script, guarded too
+                    compare = kb.ScriptPlayer(scenario, robot, False, compare_guard).play()
             else:
                 keys = kb.Keyboard(key_delay=args.key_delay, key_timeout=args.key_timeout)
                 kb.run_keyboard(session, keys, viewer=viewer)
@@ -227,6 +274,8 @@ def main(argv: list[str] | None = None) -> int:
             _say(f"\njog_demo: error: {error}; keeping what was run", file=sys.stderr)
         run = player.run() if player is not None else session.run()
         text = _report(run, compare, scenario, player)
+        if guard is not None:
+            text += "\n" + _guard_report(run, guard, compare, compare_guard)
         _say(text)
         label = None if player is not None else "keyboard JOG"
         try:  # the live viewer writes --html only if it worked to the end
