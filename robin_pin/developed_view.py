@@ -198,9 +198,5 @@ def developed_view(
     radius = check_radius(radius)
     f, _ = frame_terms(placement.translation, placement.rotation[:, 2], radius, rows=False)
     if previous_l is not None:
-        if isinstance(previous_l, bool) or not isinstance(previous_l, int | float | np.floating):
-            raise ParameterError(f"previous_l must be a real number, got {previous_l!r}")
-        if not math.isfinite(previous_l):
-            raise ParameterError(f"previous_l must be finite, got {previous_l!r}")
-        f[0] = unwrap_l(f[0], previous_l, radius)
+        f[0] = unwrap_l(f[0], real("previous_l", previous_l), radius)
     return f

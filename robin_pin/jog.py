@@ -7,8 +7,10 @@ One step (report eq. 11, footnote 2)::
 with J the stacked task Jacobian, J^+ = J^T (J J^T + lambda^2 I)^-1 its damped
 pseudo-inverse (lambda = 0 away from singularities, so J^+ is the report's Penrose inverse),
 e the error of the coordinates that are not being jogged (they are held where they were),
-joints that would cross a position limit stopped at it and the rest re-solved, and the whole
-qdot scaled down (direction kept) to respect the joint velocity limits.
+joints that would cross a position limit stopped at it and the rest re-solved, and, for the
+joint velocity limits, the null-space part scaled down first and the task part (direction
+kept) only when it alone is too fast. Newton corrections at the next configuration make the
+task move as commanded to third order in the step.
 """
 
 from __future__ import annotations
@@ -121,16 +123,18 @@ class JogController:
     """Developed-view JOG of ``frame`` with null-space optimisation of w(q) (eq. 11, 30).
 
     ``robot``: a ``pin.RobotWrapper`` or ``pin.Model`` (any robot; the pipe axis is z_0).
-    ``pipe_radius`` R [m]; ``obstacles``: :class:`CircularObstacle`; ``h_star`` h* [m];
+    ``pipe_radius`` R [m]; ``obstacles``: :class:`CircularObstacle` or :class:`InletObstacle`;
+    ``h_star`` h* [m];
     ``tasks``: stacked tasks (default: l, z, h, alpha of ``frame``); ``points``: frames of
     the extremal points (default :data:`EXTREMAL_FRAMES` for ROBIN); ``height_weights`` k2_i,
     ``obstacle_weights`` k1_i, ``margin`` [m] (see :class:`Objective`); ``null_space_gain``
     k0; ``feedback_gain`` K [1/s] on held coordinates; ``damping_threshold`` [-] below which
     the smallest singular value triggers damping up to ``max_damping``; ``locked_joints``
-    never move; ``optimize`` switches the null-space term; ``corrector`` adds one Newton
-    correction at the next configuration (one more forward-kinematics pass) so that the
-    task moves as commanded to second order in the step (a pure null-space step then
-    leaves the task coordinates still to ~1e-12 instead of O(|qdot dt|^2));
+    never move; ``optimize`` switches the null-space term; ``corrector`` adds Newton
+    corrections at the next configuration (one forward-kinematics pass each, at most
+    :data:`CORRECTOR_ITERATIONS`) so that the task moves as commanded up to O(|qdot dt|^3)
+    (a pure null-space step then leaves the task coordinates still to ~1e-11 instead of
+    O(|qdot dt|^2));
     ``joint_limit_gain`` k_q adds the joint-centring term -1/2 k_q sum ((q_i - m_i) / h_i)^2
     (m_i, h_i the middle and half range of joint i) to w in the null space (0: off, as in the
     report; useful for long paths that would park a joint on its limit); ``guard`` checks
@@ -188,6 +192,11 @@ class JogController:
         )
         if not self.tasks:
             raise ParameterError("tasks must not be empty")
+        for task in self.tasks:
+            if not all(hasattr(task, a) for a in ("frames", "labels", "evaluate", "measure")):
+                raise ParameterError(
+                    f"tasks must be Task objects (see robin_pin.tasks), got {task!r}"
+                )
         if points is None:
             points = extremal_frames(model.nq) if model.existFrame("dh_4") else ()
         self.points = tuple(points)
@@ -214,6 +223,10 @@ class JogController:
         joint_names = list(model.names)[1:]
         self.joint_names = tuple(joint_names)
         self._locked = np.zeros(model.nv, dtype=bool)
+        if isinstance(locked_joints, str) or not isinstance(locked_joints, Sequence):
+            raise ParameterError(
+                f"locked_joints must be a sequence of names, got {locked_joints!r}"
+            )
         for name in locked_joints:
             if name not in joint_names:
                 raise ParameterError(f"unknown joint {name!r}; joints: {', '.join(joint_names)}")
@@ -234,6 +247,8 @@ class JogController:
             raise ParameterError(f"model {model.name!r} has non-finite joint position limits")
         if not np.all(self.velocity_limit > 0) or not np.all(np.isfinite(self.velocity_limit)):
             raise ParameterError(f"model {model.name!r} needs finite, positive velocity limits")
+        # farther than two steps at the velocity limits from the last output: a new start
+        self._jump = 2.0 * self.velocity_limit
         self._middle = 0.5 * (self.upper + self.lower)
         self._half_range2 = (0.5 * (self.upper - self.lower)) ** 2
         self.reset()
@@ -345,6 +360,9 @@ class JogController:
 
         For the default task ``xdot = [dl, dz, dh, dalpha]`` in [m/s, m/s, m/s, rad/s].
         Coordinates with a zero command are held where they are (error feedback, footnote 2).
+        ``q`` may be a measured configuration near the last :attr:`JogStep.q`; one farther
+        than two steps at the velocity limits (or a call after :meth:`reset`) is a new
+        start, where the coordinates are held as this ``q`` puts them.
         With ``target`` (the stacked task states, as :attr:`JogStep.x`; for developed-view
         tasks the coordinates x_d), every coordinate is fed back to it instead: path
         following, qdot = J^+ (xdot_d + K (x_d - x)) + N dw/dq.
@@ -352,8 +370,8 @@ class JogController:
         q = self._check_q(q)
         xdot = check_vector(xdot, self.dim, "xdot")
         dt = real("dt", dt, positive=True)
-        if self._last_q is None or (q != self._last_q).any():
-            self.reset()
+        if self._last_q is None or (np.abs(q - self._last_q) > self._jump * dt).any():
+            self.reset()  # a new start: hold the coordinates where this q puts them
         self._kinematics(q)
         states, jac = self._evaluate(self._previous)
         if target is not None:
@@ -393,6 +411,11 @@ class JogController:
         report = None
         if self.guard is not None:
             report = self.guard.check(q, q_next)
+            if not isinstance(report, GuardReport) or not 0.0 <= report.scale <= 1.0:
+                raise ParameterError(
+                    f"guard {self.guard!r} must return a GuardReport with a scale in [0, 1], "
+                    f"got {report!r}"
+                )
             if report.scale < 1.0:  # slow down along the same direction (or halt)
                 qdot = qdot * report.scale
                 q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)

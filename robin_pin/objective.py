@@ -1,6 +1,6 @@
 """The null-space objective w(q) of the report (eq. 22-30), its value and analytic gradient.
 
-Extremal points P_i (default the origins of frames dh_4, dh_6, dh_8, dh_10, dh_13) are
+Extremal points P_i (for ROBIN the origins of frames dh_4, dh_6, dh_8, dh_10, dh_13) are
 mapped to the developed view (l_i, z_i, h_i) (eq. 22). The objective, maximised by the JOG,
 is
 
@@ -32,7 +32,7 @@ from numba import njit
 
 from robin_pin.checks import real
 from robin_pin.developed_view import SINGULAR_TOLERANCE, check_radius, point_coordinates
-from robin_pin.exceptions import ParameterError
+from robin_pin.exceptions import ConfigurationError, ParameterError
 
 
 @dataclass(frozen=True)
@@ -108,7 +108,7 @@ def _weights(name: str, values: object, count: int) -> np.ndarray:
 
 
 class Objective:
-    """w(q) of eq. (30) for ``P`` extremal points and circular obstacles.
+    """w(q) of eq. (30) for ``P`` extremal points and obstacles (circles or inlet envelopes).
 
     Parameters: pipe ``radius`` R [m], ``obstacles``, ``h_star`` h* [m], per-point weights
     ``height_weights`` k2_i and ``obstacle_weights`` k1_i (link i uses k1_i), ``margin`` [m]
@@ -149,7 +149,7 @@ class Objective:
                 )
         self.obstacles = obstacles
         self.h_star = real("h_star", h_star, non_negative=True)
-        if n_points < 1:
+        if isinstance(n_points, bool) or not isinstance(n_points, int) or n_points < 1:
             raise ParameterError(f"n_points must be >= 1, got {n_points!r}")
         self.height_weights = _weights("height_weights", height_weights, n_points)
         self.obstacle_weights = _weights("obstacle_weights", obstacle_weights, n_points)
@@ -166,8 +166,21 @@ class Objective:
     def _evaluate(self, origins: np.ndarray, linear_jacobians: np.ndarray | None = None):
         """Points (P, 3), w2, w1 (m,), w3 (m,), dw/dq (n,) and the squared distances
         (m, 2 P - 1) of the points then the links to the obstacle centres."""
-        origins = np.ascontiguousarray(origins, dtype=float).reshape(-1, 3)
-        jac = _NO_JACOBIAN if linear_jacobians is None else linear_jacobians
+        origins = np.ascontiguousarray(origins, dtype=float)
+        count = len(self.height_weights)
+        if origins.shape != (count, 3) or not np.isfinite(origins).all():
+            raise ConfigurationError(
+                f"origins must be {count} finite points, shape ({count}, 3), got "
+                f"{origins.tolist()!r}"
+            )
+        if linear_jacobians is None:
+            jac = _NO_JACOBIAN
+        else:
+            jac = np.ascontiguousarray(linear_jacobians, dtype=float)
+            if jac.ndim != 3 or jac.shape[:2] != (count, 3) or not np.isfinite(jac).all():
+                raise ConfigurationError(
+                    f"linear_jacobians must be finite, shape ({count}, 3, n), got shape {jac.shape}"
+                )
         points, rho_min, w1, w2, w3, d2, grad = _objective_kernel(
             origins,
             jac,

@@ -51,6 +51,11 @@ class DevelopedViewTask:
     """
 
     def __init__(self, frame: str, radius: float, coordinates: Sequence[str] = COORDINATES) -> None:
+        if isinstance(coordinates, str) or not isinstance(coordinates, Sequence):
+            raise ParameterError(
+                f"task coordinates must be a sequence of {', '.join(COORDINATES)}, "
+                f"got {coordinates!r}"
+            )
         coords = tuple(coordinates)
         bad = [c for c in coords if c not in COORDINATES] or (
             [] if len(set(coords)) == len(coords) and coords else ["(empty or repeated)"]
@@ -133,7 +138,7 @@ class MovingFrameTask:
     labels_template = ("x", "y", "z", "rot_x", "rot_y")
 
     def __init__(self, frame: str, axis: int = 0) -> None:
-        if axis not in (0, 1, 2):
+        if isinstance(axis, bool) or not isinstance(axis, int) or axis not in (0, 1, 2):
             raise ParameterError(f"axis must be 0, 1 or 2 (x, y, z of the frame), got {axis!r}")
         self.frames = (frame,)
         self.axis = axis

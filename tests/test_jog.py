@@ -253,3 +253,86 @@ def test_bad_controller_arguments_are_named(full_robot):
         JogController(full_robot, RADIUS, locked_joints=("joint_0",))
     with pytest.raises(robin_pin.ParameterError, match="obstacles must be CircularObstacle"):
         JogController(full_robot, RADIUS, obstacles=[(0.1, 0.2, 0.05)])
+
+
+@pytest.mark.parametrize(
+    ("tasks", "robot_name"),
+    [
+        (None, "full"),
+        ("reordered", "full"),
+        ("conventional", "conventional"),
+        ("alternative", "alternative"),
+    ],
+)
+def test_task_jacobian_matches_finite_differences(tasks, robot_name, rng):
+    """The Jacobian the controller solves with is d(task coordinates)/dq (eq. 21, 8-10)."""
+    from finite_difference import numerical_jacobian
+
+    from robin_pin.tasks import DevelopedViewTask
+
+    robot = robin_pin.load(robot_name)
+    if tasks == "conventional":
+        ctrl = conventional_controller(robot, RADIUS)
+    elif tasks == "alternative":
+        ctrl = alternative_controller(robot)
+    elif tasks == "reordered":  # rows out of order, and a frame without a heading row
+        ctrl = JogController(
+            robot,
+            RADIUS,
+            tasks=[
+                DevelopedViewTask("ee", RADIUS, ("alpha", "h", "l")),
+                DevelopedViewTask("dh_8", RADIUS, ("z", "h")),
+            ],
+        )
+    else:
+        ctrl = JogController(robot, RADIUS)
+    for _ in range(4):
+        q = random_configuration(robot, rng, 0.4)
+        if tasks == "alternative":
+            ctrl.reset()
+            state = ctrl.step(q, np.zeros(5), DT).x  # F_f at q, held fixed for the check
+            rotation = ctrl.tasks[0].frame_rotation(state)
+
+            def moved(x, q=q, state=state, rotation=rotation):
+                s = ctrl.step(q + x, np.zeros(5), DT).x
+                ctrl.reset()
+                turn = np.cross(state[3:], s[3:])
+                return np.concatenate([rotation.T @ (s[:3] - state[:3]), (rotation.T @ turn)[:2]])
+
+            expected = numerical_jacobian(moved, np.zeros(robot.nq), 1e-7)
+            np.testing.assert_allclose(ctrl.task_jacobian(q), expected, atol=1e-6)
+            continue
+        x0 = ctrl.task_coordinates(q)
+        expected = numerical_jacobian(lambda x, x0=x0: ctrl.task_coordinates(x, x0), q)
+        np.testing.assert_allclose(ctrl.task_jacobian(q), expected, atol=1e-7)
+
+
+def test_a_measured_configuration_keeps_the_held_references(full_robot, rng):
+    """Feeding back q with encoder-size noise must not switch the hold feedback off."""
+    ctrl = seed_controller(full_robot)
+    q = full_robot.q0.copy()
+    x0 = ctrl.task_coordinates(q)
+    for _ in range(1500):
+        step = ctrl.step(q, np.array([0.02, 0.0, 0.0, 0.0]), DT)
+        q = step.q + rng.normal(scale=1e-7, size=13)  # a measured, not the commanded, q
+    np.testing.assert_allclose(ctrl.task_coordinates(q)[1:], x0[1:], atol=2e-6)
+
+
+def test_a_guard_must_report_a_scale_in_0_1(full_robot):
+    from robin_pin.jog import GuardReport
+
+    class Broken:
+        def __init__(self, scale):
+            self.scale = scale
+
+        def check(self, q, q_next):
+            return GuardReport(self.scale, 0.0, "x - y")
+
+    for scale in (-5.0, float("nan"), 2.0):
+        ctrl = seed_controller(full_robot, guard=Broken(scale))
+        with pytest.raises(robin_pin.ParameterError, match="scale in \\[0, 1\\]"):
+            ctrl.step(full_robot.q0, np.array([0.01, 0, 0, 0]), DT)
+    halted = seed_controller(full_robot, guard=Broken(0.0)).step(
+        full_robot.q0, np.array([0.01, 0, 0, 0]), DT
+    )
+    assert halted.guarded and np.all(halted.qdot == 0.0)
