@@ -123,7 +123,11 @@ def _where(source: str, key: str) -> str:
     return f"{source}: {key}"
 
 
-def _typed(source: str, key: str, value: Any, kind: type | tuple[type, ...]) -> Any:
+def typed(
+    source: str, key: str, value: Any, kind: type | tuple[type, ...], element: type | None = float
+) -> Any:
+    """``value`` of ``key`` in file ``source`` checked to be of ``kind`` (an int is a float;
+    a bool is not), finite if a float, a list's items of ``element`` (unchecked if None)."""
     kinds = kind if isinstance(kind, tuple) else (kind,)
     if float in kinds and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
@@ -132,8 +136,8 @@ def _typed(source: str, key: str, value: Any, kind: type | tuple[type, ...]) -> 
         raise ScenarioError(f"{_where(source, key)} must be {names}, got {value!r}")
     if isinstance(value, float) and not math.isfinite(value):
         raise ScenarioError(f"{_where(source, key)} must be finite, got {value!r}")
-    if isinstance(value, list):
-        return [_typed(source, f"{key}[{i}]", v, float) for i, v in enumerate(value)]
+    if isinstance(value, list) and element is not None:
+        return [typed(source, f"{key}[{i}]", v, element) for i, v in enumerate(value)]
     return value
 
 
@@ -161,12 +165,12 @@ def _robot(source: str, raw: dict) -> tuple[str, dict[str, Any]]:
     table = dict(_table(source, "robot", raw))
     allowed = ("variant", *(p for p in PARAMETERS if p != "base"))
     _no_unknown(source, "robot", table, allowed)
-    variant = _typed(source, "robot.variant", table.pop("variant", "full"), str)
+    variant = typed(source, "robot.variant", table.pop("variant", "full"), str)
     if variant not in VARIANTS:
         raise ScenarioError(f"{source}: robot.variant {variant!r} is not one of {VARIANTS}")
     _required(source, "robot", table, "pipe_radius")
     params = {
-        k: _typed(source, f"robot.{k}", v, int if k == "cells" else float) for k, v in table.items()
+        k: typed(source, f"robot.{k}", v, int if k == "cells" else float) for k, v in table.items()
     }
     try:
         check_parameters(variant, **params)
@@ -178,9 +182,7 @@ def _robot(source: str, raw: dict) -> tuple[str, dict[str, Any]]:
 def _controller(source: str, raw: dict) -> tuple[str, dict[str, Any], float]:
     table = dict(_table(source, "controller", raw))
     _no_unknown(source, "controller", table, CONTROLLER_KEYS)
-    options = {
-        k: _typed(source, f"controller.{k}", v, CONTROLLER_KEYS[k]) for k, v in table.items()
-    }
+    options = {k: typed(source, f"controller.{k}", v, CONTROLLER_KEYS[k]) for k, v in table.items()}
     mode = options.pop("mode", "developed_view")
     if mode not in MODES:
         raise ScenarioError(f"{source}: controller.mode {mode!r} is not one of {', '.join(MODES)}")
@@ -199,11 +201,11 @@ def _obstacles(source: str, raw: Any) -> tuple[CircularObstacle, ...]:
         table = _table(source, key, item)
         _no_unknown(source, key, table, OBSTACLE_KEYS)
         values = {
-            k: _typed(source, f"{key}.{k}", _required(source, key, table, k), float)
+            k: typed(source, f"{key}.{k}", _required(source, key, table, k), float)
             for k in ("l", "z", "radius")
         }
-        values["weight"] = _typed(source, f"{key}.weight", table.get("weight", 1.0), float)
-        shape = _typed(source, f"{key}.shape", table.get("shape", "circle"), str)
+        values["weight"] = typed(source, f"{key}.weight", table.get("weight", 1.0), float)
+        shape = typed(source, f"{key}.shape", table.get("shape", "circle"), str)
         if shape not in SHAPES:
             raise ScenarioError(
                 f"{_where(source, key)}.shape {shape!r} is not one of {', '.join(SHAPES)}"
@@ -223,12 +225,12 @@ def _script(source: str, raw: Any, dim: int) -> tuple[Segment, ...]:
         key = f"script[{i}]"
         table = _table(source, key, item)
         _no_unknown(source, key, table, ("duration", "xdot"))
-        duration = _typed(
+        duration = typed(
             source, f"{key}.duration", _required(source, key, table, "duration"), float
         )
         if duration <= 0:
             raise ScenarioError(f"{_where(source, key)}.duration must be > 0, got {duration!r}")
-        xdot = _typed(source, f"{key}.xdot", _required(source, key, table, "xdot"), list)
+        xdot = typed(source, f"{key}.xdot", _required(source, key, table, "xdot"), list)
         if len(xdot) != dim:
             raise ScenarioError(
                 f"{_where(source, key)}.xdot has {len(xdot)} values; this mode takes {dim}"
@@ -243,7 +245,7 @@ def _start(source: str, raw: Any) -> str | np.ndarray:
     q = _required(source, "start", table, "q")
     if q == "home":
         return "home"
-    return np.array(_typed(source, "start.q", q, list))
+    return np.array(typed(source, "start.q", q, list))
 
 
 def read_scenario_file(path: str | Path) -> tuple[dict[str, Any], str]:
@@ -300,8 +302,8 @@ def parse_scenario(raw: dict[str, Any], source: str = "<scenario>") -> Scenario:
     if obstacles and mode != "developed_view":
         raise ScenarioError(f"{source}: obstacles apply to mode 'developed_view' only")
     scenario = Scenario(
-        name=_typed(source, "name", raw.get("name", Path(source).stem), str),
-        description=_typed(source, "description", raw.get("description", ""), str),
+        name=typed(source, "name", raw.get("name", Path(source).stem), str),
+        description=typed(source, "description", raw.get("description", ""), str),
         variant=variant,
         robot_parameters={"pipe_radius": robot.pop("pipe_radius"), **robot},
         mode=mode,

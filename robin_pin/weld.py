@@ -56,7 +56,7 @@ from robin_pin.developed_view import check_radius, point_coordinates, unwrap_l, 
 from robin_pin.exceptions import ParameterError, RobinError, ScenarioError
 from robin_pin.jog import JogController
 from robin_pin.objective import CircularObstacle
-from robin_pin.scenario import parse_scenario, read_scenario_file
+from robin_pin.scenario import parse_scenario, read_scenario_file, typed
 
 KINDS: tuple[str, ...] = ("circumferential", "longitudinal", "saddle")
 PATTERNS: tuple[str, ...] = ("along", "raster")
@@ -1469,18 +1469,6 @@ class WeldScenario:
         )
 
 
-def _typed(source: str, key: str, value: Any, kind: type | tuple[type, ...]) -> Any:
-    kinds = kind if isinstance(kind, tuple) else (kind,)
-    if float in kinds and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
-    if (isinstance(value, bool) and bool not in kinds) or not isinstance(value, kinds):
-        names = " or ".join(k.__name__ for k in kinds)
-        raise ScenarioError(f"{source}: {key} must be {names}, got {value!r}")
-    if isinstance(value, float) and not math.isfinite(value):
-        raise ScenarioError(f"{source}: {key} must be finite, got {value!r}")
-    return value
-
-
 def _settings(source: str, raw: Any) -> InspectionSettings:
     if not isinstance(raw, dict):
         raise ScenarioError(f"{source}: inspection must be a table, got {raw!r}")
@@ -1489,7 +1477,7 @@ def _settings(source: str, raw: Any) -> InspectionSettings:
         raise ScenarioError(
             f"{source}: inspection: unknown key {unknown[0]!r}; valid: {', '.join(INSPECTION_KEYS)}"
         )
-    values = {k: _typed(source, f"inspection.{k}", v, INSPECTION_KEYS[k]) for k, v in raw.items()}
+    values = {k: typed(source, f"inspection.{k}", v, INSPECTION_KEYS[k]) for k, v in raw.items()}
     if "heading_tolerance_deg" in values:
         values["heading_tolerance"] = math.radians(values.pop("heading_tolerance_deg"))
     try:
@@ -1526,7 +1514,7 @@ def _weld(source: str, key: str, table: Any, obstacles: Sequence[CircularObstacl
     for name in ("name", "kind"):
         if name not in table:
             raise ScenarioError(f"{source}: {key}: missing key {name!r}")
-    kind = _typed(source, f"{key}.kind", table["kind"], str)
+    kind = typed(source, f"{key}.kind", table["kind"], str)
     if kind not in KINDS:
         raise ScenarioError(f"{source}: {key}.kind {kind!r} is not one of {', '.join(KINDS)}")
     required, optional = KIND_KEYS[kind]
@@ -1541,9 +1529,7 @@ def _weld(source: str, key: str, table: Any, obstacles: Sequence[CircularObstacl
         if name not in table:
             raise ScenarioError(f"{source}: {key}: missing key {name!r} (a {kind} weld needs it)")
     v = {
-        k: _typed(source, f"{key}.{k}", x, WELD_KEYS[k])
-        for k, x in table.items()
-        if k != "approach"
+        k: typed(source, f"{key}.{k}", x, WELD_KEYS[k]) for k, x in table.items() if k != "approach"
     }
     where = f"{source}: {key}"
     if kind == "circumferential":
@@ -1554,12 +1540,12 @@ def _weld(source: str, key: str, table: Any, obstacles: Sequence[CircularObstacl
         shape, args = SaddleWeld, (*_saddle_centre(where, v, obstacles), v.get("start_deg"))
     approach = []
     if "approach" in table:
-        points = _typed(source, f"{key}.approach", table["approach"], list)
+        points = typed(source, f"{key}.approach", table["approach"], list, element=None)
         for i, point in enumerate(points):
             name = f"{key}.approach[{i}]"
             if not isinstance(point, list) or len(point) != 2:
                 raise ScenarioError(f"{source}: {name} must be a pair [l, z], got {point!r}")
-            approach.append(tuple(_typed(source, name, c, float) for c in point))
+            approach.append(tuple(typed(source, name, c, float) for c in point))
     pattern = v.get("pattern", "along")
     if pattern not in PATTERNS:
         raise ScenarioError(f"{where}.pattern {pattern!r} is not one of {', '.join(PATTERNS)}")
