@@ -276,7 +276,7 @@ def segment_minimum(
 
 @dataclass(frozen=True)
 class InletTerms:
-    """The proposed obstacle terms of one inlet for P extremal points (reference for an
+    """The obstacle terms of one inlet for P extremal points (the reference for the
     ``InletObstacle`` in the Objective, eq. 25/27 with the exact envelope in place of the
     circle, in the Objective's penalty form).
 
@@ -321,7 +321,8 @@ def inlet_terms(
     point_weights: object = 1.0,
     margin: float = 0.0,
 ) -> InletTerms:
-    """w1 and w3 of one inlet with the exact envelope (the math proposed for the Objective).
+    """w1 and w3 of one inlet with the exact envelope: an independent, plain-numpy
+    implementation of what :class:`robin_pin.objective.InletObstacle` computes.
 
     ``points`` (P, 3): (l, z, h) of the extremal points [m]. With s^2 the squared distance
     from the branch axis on the surface (:func:`envelope` + r^2) and f the penalty

@@ -446,6 +446,8 @@ class JogController:
         or velocity limit is not applied."""
         model, data = self.model, self.data
         free, inverse = solution.free, solution.inverse
+        if not free.any():  # every joint stopped at a limit or locked: nothing to correct
+            return q_next
         all_free = free.all()
         jf = jac if all_free else jac[:, free]
         goal = jac @ dq

@@ -360,13 +360,9 @@ def test_bad_input(call, match):
 
 # -- the Objective's InletObstacle, once it exists ---------------------------------------------
 
-InletObstacle = getattr(objective_module, "InletObstacle", None)
-needs_inlet_obstacle = pytest.mark.skipif(
-    InletObstacle is None, reason="robin_pin.objective.InletObstacle not there yet"
-)
+InletObstacle = objective_module.InletObstacle
 
 
-@needs_inlet_obstacle
 def test_objective_inlet_obstacle_matches_the_proposed_terms(full_robot, rng):
     """InletObstacle(l, z, radius, weight) in Objective: value and dw/dq equal the terms
     proposed here, and dw/dq is the finite-difference derivative of w(q)."""

@@ -201,7 +201,7 @@ def test_seed_scenario_keeps_every_point_and_link_out_of_the_obstacles():
     off = summarize(run_scenario(scenario, optimize=False))
     assert on.min_clearance > 0.0
     assert off.min_clearance < 0.0  # without the null-space term the arm does hit them
-    assert max(on.task_error.values()) < 1e-3
+    assert max(on.task_error.values()) < 1e-6
     assert on.max_height_error < off.max_height_error
 
 
@@ -336,3 +336,14 @@ def test_a_guard_must_report_a_scale_in_0_1(full_robot):
         full_robot.q0, np.array([0.01, 0, 0, 0]), DT
     )
     assert halted.guarded and np.all(halted.qdot == 0.0)
+
+
+def test_every_joint_stopped_at_a_limit_is_a_zero_step(alternative_robot):
+    """All joints pushed onto their limits: the step stops there (nothing left to solve)."""
+    ctrl = alternative_controller(alternative_robot)
+    q = alternative_robot.model.upperPositionLimit.copy()
+    for _ in range(3):
+        step = ctrl.step(q, np.array([0.0, 0.0, 0.05, 0.0, 0.0]), DT)
+        assert np.all(step.q <= alternative_robot.model.upperPositionLimit)
+        assert np.all(np.isfinite(step.qdot))
+        q = step.q

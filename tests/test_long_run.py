@@ -17,7 +17,7 @@ The probe is jogged round a square in the developed view, 1 s per side (l, z, -l
   must be exactly what they add up to, to 1e-6: the held phases, the null-space motion
   and the seam add nothing else.
 
-About 40-50 s (the step takes about 400-500 us with the null-space term).
+About 10-20 s on 2 cores.
 """
 
 from __future__ import annotations

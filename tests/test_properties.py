@@ -10,7 +10,6 @@ the pipe several times. Derandomized, no example database: the same examples on 
 
 from __future__ import annotations
 
-import contextlib
 import math
 
 import numpy as np
@@ -183,9 +182,7 @@ def test_stretched_arm_step_is_bounded(params, offset, scale, xdot, dt):
     radius = params.get("pipe_radius", robin_pin.default_parameters()["pipe_radius"])
     controller = robin_pin.JogController(robot, radius, height_weights=20.0)
     q = scale * np.array(offset)
-    steps = play(controller, q, xdot, dt, 3)
-    if scale == 0.0:
-        assert steps[0].damping > 0.0 or steps[0].sigma_min >= controller.damping_threshold
+    play(controller, q, xdot, dt, 3)  # the bounds are asserted inside play()
 
 
 def test_stretched_arm_is_singular_and_damped(conventional_robot):
@@ -280,8 +277,10 @@ def test_frame_near_pipe_axis_is_bounded_or_raises(full_robot, exponent, xdot, f
     SingularityError, never NaN."""
     q = _on_pipe_axis(full_robot, frame, offset=10.0**exponent)
     controller = robin_pin.JogController(full_robot, 0.203)
-    with contextlib.suppress(robin_pin.SingularityError):
+    try:
         play(controller, q, xdot, 0.004, 3)
+    except robin_pin.SingularityError as error:
+        assert "pipe axis" in str(error) or "radial" in str(error)
 
 
 # -- l across the seam ---------------------------------------------------------------------
