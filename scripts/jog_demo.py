@@ -214,6 +214,12 @@ def _viewer_options(scenario) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if not args.script and not sys.stdin.isatty() and args.no_viewer:
+        # headless with no terminal to read keys from: the scenario's script is the JOG
+        print(
+            "jog_demo: stdin is not a terminal: playing the scenario's JOG script", file=sys.stderr
+        )
+        args.script = True
     if not args.script and not sys.stdin.isatty():
         print(
             "jog_demo: error: the keyboard JOG needs a terminal on stdin, and stdin is not "

@@ -309,14 +309,45 @@ def test_bad_flags_exit_non_zero_naming_the_value(demo, capsys, tmp_path):
 
 def test_keyboard_mode_without_a_terminal_says_what_to_run():
     result = subprocess.run(
-        [sys.executable, str(SCRIPT), "--no-viewer"],
+        [sys.executable, str(SCRIPT), "--html", "run.html"],  # the browser view, no --script
         stdin=subprocess.DEVNULL,
         capture_output=True,
         text=True,
         timeout=60,
     )
-    assert result.returncode != 0
+    assert result.returncode == 2
     assert "terminal" in result.stderr and "--script --no-viewer" in result.stderr
+
+
+def test_headless_without_a_terminal_plays_the_script(tmp_path):
+    """`--no-viewer --scenario FILE --out DIR` from a pipe runs the scenario's script."""
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(
+        (ROOT / "robin_pin" / "scenarios" / "seed.toml")
+        .read_text()
+        .replace("duration = 4.0", "duration = 0.2")
+        .replace("duration = 3.0", "duration = 0.2")
+        .replace("duration = 2.0", "duration = 0.2")
+    )
+    out = tmp_path / "out"
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(SCRIPT),
+            "--no-viewer",
+            "--scenario",
+            str(scenario),
+            "--out",
+            str(out),
+        ],
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "playing the scenario's JOG script" in result.stderr
+    assert (out / "trajectory.csv").is_file() and (out / "summary.txt").is_file()
 
 
 def test_headless_script_writes_the_csv_and_the_plots(tmp_path):
