@@ -391,9 +391,9 @@ class JogController:
         error = errors[0] if len(errors) == 1 else np.concatenate(errors)
         degenerate = any(getattr(task, "degenerate", False) for task in self.tasks)
         command = xdot + self.feedback_gain * error
-        if not np.isfinite(command).all():
-            raise ConfigurationError(f"xdot = {xdot.tolist()} is too large (the command overflows)")
         size = float(np.abs(command).max())
+        if not math.isfinite(size):
+            raise ConfigurationError(f"xdot = {xdot.tolist()} is too large (the command overflows)")
         shrink = COMMAND_LIMIT / size if size > COMMAND_LIMIT else 1.0
         if self.optimize and self.points and self.null_space_gain > 0.0:
             gradient = self.null_space_gain * self.objective_function.gradient(*self._point_data())

@@ -107,24 +107,11 @@ def build_report(
             dv_point[t] = terms.point_clearance.min(axis=0)
             if terms.link_clearance.size:
                 dv_link[t] = terms.link_clearance.min(axis=0)
-            for j, obstacle in enumerate(scenario.obstacles):
-                env_point[t, j] = inlet_math.clearance(
-                    terms.points[:, 0],
-                    terms.points[:, 1],
-                    obstacle.l,
-                    obstacle.z,
-                    obstacle.radius,
-                    R,
-                ).min()
-                lifted[t, j] = inlet_math.clearance(
-                    terms.points[:, 0],
-                    terms.points[:, 1],
-                    obstacle.l,
-                    obstacle.z,
-                    obstacle.radius,
-                    R,
-                    terms.points[:, 2],
-                ).min()
+            l, z, h = terms.points.T
+            for j, o in enumerate(scenario.obstacles):
+                # on the surface, and at the points' own heights
+                env_point[t, j] = inlet_math.clearance(l, z, o.l, o.z, o.radius, R).min()
+                lifted[t, j] = inlet_math.clearance(l, z, o.l, o.z, o.radius, R, h).min()
     return Report(
         scenario,
         run,
