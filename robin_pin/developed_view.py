@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 from robin_pin.checks import real
 from robin_pin.exceptions import ParameterError, SingularityError
@@ -146,43 +147,58 @@ def frame_terms(
     The same values as :func:`coordinates` and :func:`jacobian`, ~10x faster for one frame.
     """
     x, y, oz = float(origin[0]), float(origin[1]), float(origin[2])
-    rho2 = x * x + y * y
-    rho = math.sqrt(rho2)
-    if rho < SINGULAR_TOLERANCE:
+    heading = axis is not None
+    zx, zy, s = (float(axis[0]), float(axis[1]), float(axis[2])) if heading else (0.0, 0.0, 0.0)
+    status, f, m = frame_kernel(x, y, oz, zx, zy, s, radius, heading, rows)
+    if status == ON_AXIS:
         raise SingularityError(
-            f"point {[x, y, oz]} lies on the pipe axis (rho = {rho:.3g} m): its developed "
-            "view is undefined"
+            f"point {[x, y, oz]} lies on the pipe axis (rho = {math.hypot(x, y):.3g} m): its "
+            "developed view is undefined"
         )
-    f = [radius * math.atan2(y, x), oz, rho - radius]
-    if axis is None and not rows:
-        return np.array(f), None
-    l_row = [-radius * y / rho2, radius * x / rho2, 0.0, 0.0, 0.0, 0.0]
-    h_row = [x / rho, y / rho, 0.0, 0.0, 0.0, 0.0]
-    z_row = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
-    if axis is None:
-        return np.array(f), np.array([l_row, z_row, h_row])
-    zx, zy, s = float(axis[0]), float(axis[1]), float(axis[2])
-    c = (-y * zx + x * zy) / rho
-    norm2 = s * s + c * c
-    if norm2 < SINGULAR_TOLERANCE**2:
+    if status == RADIAL_AXIS:
         raise SingularityError(
             f"axis {[zx, zy, s]} is radial: its heading alpha on the pipe surface is undefined"
         )
-    f.append(math.atan2(s, c))
-    if not rows:
-        return np.array(f), None
-    k = -s / norm2
-    along = (x * zx + y * zy) / (rho2 * rho)
-    v0, v1, v2 = -k * y / rho, k * x / rho, c / norm2  # d alpha / d z
-    alpha_row = [
-        k * y * along,
-        -k * x * along,
-        0.0,
-        zy * v2 - s * v1,  # (z x v): the row acting on omega
-        s * v0 - zx * v2,
-        zx * v1 - zy * v0,
-    ]
-    return np.array(f), np.array([l_row, z_row, h_row, alpha_row])
+    size = 4 if heading else 3
+    return f[:size], (m[:size] if rows else None)
+
+
+#: Status codes of :func:`frame_kernel`.
+ON_AXIS, RADIAL_AXIS = 1, 2
+
+
+@njit(cache=True)
+def frame_kernel(x, y, oz, zx, zy, s, radius, heading, rows):  # pragma: no cover - compiled
+    """Compiled core of :func:`frame_terms` for origin (x, y, oz) and z axis (zx, zy, s):
+    status (0, :data:`ON_AXIS` or :data:`RADIAL_AXIS`), F (4,) and M (4, 6) (zeros where
+    not computed: the alpha parts without ``heading``, M without ``rows``)."""
+    f = np.zeros(4)
+    m = np.zeros((4, 6))
+    rho2 = x * x + y * y
+    rho = math.sqrt(rho2)
+    if rho < SINGULAR_TOLERANCE:
+        return ON_AXIS, f, m
+    f[0], f[1], f[2] = radius * math.atan2(y, x), oz, rho - radius
+    if rows:
+        m[0, 0], m[0, 1] = -radius * y / rho2, radius * x / rho2
+        m[1, 2] = 1.0
+        m[2, 0], m[2, 1] = x / rho, y / rho
+    if not heading:
+        return 0, f, m
+    c = (-y * zx + x * zy) / rho
+    norm2 = s * s + c * c
+    if norm2 < SINGULAR_TOLERANCE**2:
+        return RADIAL_AXIS, f, m
+    f[3] = math.atan2(s, c)
+    if rows:
+        k = -s / norm2
+        along = (x * zx + y * zy) / (rho2 * rho)
+        v0, v1, v2 = -k * y / rho, k * x / rho, c / norm2  # d alpha / d z
+        m[3, 0], m[3, 1] = k * y * along, -k * x * along
+        m[3, 3] = zy * v2 - s * v1  # (z x v): the row acting on omega
+        m[3, 4] = s * v0 - zx * v2
+        m[3, 5] = zx * v1 - zy * v0
+    return 0, f, m
 
 
 def developed_view(

@@ -18,18 +18,39 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 import pinocchio as pin
 from numba import njit
 
 from robin_pin.checks import real
-from robin_pin.developed_view import COORDINATES, check_radius
+from robin_pin.developed_view import (
+    COORDINATES,
+    SINGULAR_TOLERANCE,
+    check_radius,
+    point_coordinates,
+)
 from robin_pin.exceptions import ConfigurationError, ParameterError
-from robin_pin.kinematics import LWA, check_vector, frame_id
-from robin_pin.objective import CircularObstacle, Objective, ObjectiveTerms
-from robin_pin.tasks import DevelopedViewTask, MovingFrameTask, Task
+from robin_pin.kinematics import (
+    LWA,
+    as_vector,
+    check_vector,
+    frame_id,
+    lwa_jacobians,
+    placement_table,
+    support_mask,
+)
+from robin_pin.objective import CircularObstacle, Objective, ObjectiveTerms, objective_kernel
+from robin_pin.solver import NO_GRADIENT, correction, solve
+from robin_pin.tasks import (
+    DevelopedViewTask,
+    MovingFrameTask,
+    Task,
+    developed_view_arrays,
+    developed_view_error,
+    developed_view_stack,
+)
 
 #: Extremal points of the 13-DoF robot (eq. 22): origins of these D-H frames.
 EXTREMAL_FRAMES: tuple[str, ...] = ("dh_4", "dh_6", "dh_8", "dh_10", "dh_13")
@@ -72,8 +93,7 @@ class Guard(Protocol):
         """The scale to apply to the step and what limited it."""
 
 
-@dataclass(frozen=True)
-class JogStep:
+class JogStep(NamedTuple):
     """Result of :meth:`JogController.step`.
 
     ``q`` (n,) next configuration [rad]; ``qdot`` (n,) = (q - q_input) / dt, the joint
@@ -234,32 +254,73 @@ class JogController:
         self._frames = tuple(dict.fromkeys(f for task in self.tasks for f in task.frames))
         self._frame_ids = [frame_id(model, name) for name in self._frames]
         self._task_index = [tuple(self._frames.index(f) for f in t.frames) for t in self.tasks]
-        # data.oMf[i] and its translation are views that follow every kinematics pass
+        # data.oMf[i], its translation and rotation are views that follow every kinematics
+        # pass; the step reads the task frames, then the points
         self._placements = [self.data.oMf[i] for i in self._frame_ids]
-        self._point_origins = [self.data.oMf[i].translation for i in self._point_ids]
+        read = self._frame_ids + self._point_ids
+        self._read = [self.data.oMf[i] for i in read]
+        self._table = placement_table(self.data)  # None: read the placements one by one
+        self._rows = np.array(read if self._table is not None else range(len(read)), dtype=int)
+        self._support = support_mask(model, read)
+        self._point_slots = np.arange(len(self._frame_ids), len(read))
+        self._stack = developed_view_arrays(self.tasks, self._frames)
         self.labels = tuple(label for task in self.tasks for label in task.labels)
         self.dim = len(self.labels)
         self._bounds = np.cumsum([len(task.labels) for task in self.tasks])[:-1]
-        self.lower = model.lowerPositionLimit.copy()
-        self.upper = model.upperPositionLimit.copy()
-        self.velocity_limit = model.velocityLimit.copy()
-        if not (np.all(np.isfinite(self.lower)) and np.all(np.isfinite(self.upper))):
+        lower, upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+        velocity = model.velocityLimit.copy()
+        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
             raise ParameterError(f"model {model.name!r} has non-finite joint position limits")
-        if not np.all(self.velocity_limit > 0) or not np.all(np.isfinite(self.velocity_limit)):
+        if not np.all(velocity > 0) or not np.all(np.isfinite(velocity)):
             raise ParameterError(f"model {model.name!r} needs finite, positive velocity limits")
-        # farther than two steps at the velocity limits from the last output: a new start
-        self._jump = 2.0 * self.velocity_limit
-        self._middle = 0.5 * (self.upper + self.lower)
-        self._half_range2 = (0.5 * (self.upper - self.lower)) ** 2
+        # the joint data of the compiled kernels, rows _LOWER ... _JUMP (farther than two
+        # steps at the velocity limits from the last output: a new start)
+        self._joints = np.array(
+            [
+                lower,
+                upper,
+                velocity * VELOCITY_HEADROOM,
+                velocity,
+                0.5 * (upper + lower),
+                (0.5 * (upper - lower)) ** 2,
+                2.0 * velocity,
+            ]
+        )
+        self._joints.flags.writeable = False
+        self._degenerable = tuple(t for t in self.tasks if hasattr(t, "degenerate"))
+        m, n = self.dim, model.nv
+        # what the compiled step keeps between steps (the held reference, the last state and
+        # the jogged coordinates) and writes in place for the step and its corrector (the
+        # Jacobian, the limited and free joints, the inverse, the promised task motion, qdot)
+        self._kept = (np.zeros(m), np.zeros(m), np.zeros(m, dtype=bool))
+        work = (np.zeros((m, n)), np.zeros(n, bool), np.zeros(n, bool), np.zeros((m, m)))
+        self._work = (*work, np.zeros(m), np.zeros(n))
         self.reset()
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower position limits (n,) [rad], the model's (read-only)."""
+        return self._joints[_LOWER]
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Upper position limits (n,) [rad], the model's (read-only)."""
+        return self._joints[_UPPER]
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """Joint velocity limits (n,) [rad/s], the model's (read-only)."""
+        return self._joints[_VLIMIT]
 
     # -- state ---------------------------------------------------------------------------
     def reset(self) -> None:
         """Forget the held references: the next step holds the coordinates where they are."""
-        self._reference: list[np.ndarray] | None = None
-        self._previous: list[np.ndarray | None] = [None] * len(self.tasks)
+        # the kept arrays (dim,) for developed-view stacks, lists of task states otherwise
+        self._reference: np.ndarray | list[np.ndarray] | None = None
+        self._previous: np.ndarray | list[np.ndarray] | None = None
         self._last_q: np.ndarray | None = None
-        self._jogged = np.zeros(self.dim, dtype=bool)
+        self._jogged = self._kept[2]
+        self._jogged[:] = False
 
     # -- kinematics ----------------------------------------------------------------------
     def _check_q(self, q: object) -> np.ndarray:
@@ -291,12 +352,19 @@ class JogController:
         return placements, [pin.getFrameJacobian(model, data, i, LWA) for i in self._frame_ids]
 
     def _point_data(self) -> tuple[np.ndarray, np.ndarray]:
-        model, data = self.model, self.data
-        origins = np.array(self._point_origins)  # live views into data.oMf
-        jacobians = np.array(
-            [pin.getFrameJacobian(model, data, i, LWA)[:3] for i in self._point_ids]
-        )
-        return origins.reshape(-1, 3), jacobians.reshape(-1, 3, model.nv)
+        """Origins (P, 3) and linear Jacobians (P, 3, n) of the points, after _kinematics."""
+        table, rows = self._placement_table()
+        origins = table[rows[self._point_slots], 9:]
+        support = self._support[self._point_slots]
+        return origins, lwa_jacobians(self.data.J, support, origins)[:, :3]
+
+    def _placement_table(self) -> tuple[np.ndarray, np.ndarray]:
+        """The placements (K, 12) [rotation column-major, translation] and the rows (F + P,)
+        of the task frames then the points in it: data.oMf in place when possible."""
+        if self._table is not None:
+            return self._table, self._rows
+        table = [np.concatenate([m.rotation.ravel(order="F"), m.translation]) for m in self._read]
+        return np.array(table), self._rows
 
     def _measure(self, placements, previous) -> list[np.ndarray]:
         return [
@@ -367,13 +435,106 @@ class JogController:
         tasks the coordinates x_d), every coordinate is fed back to it instead: path
         following, qdot = J^+ (xdot_d + K (x_d - x)) + N dw/dq.
         """
-        q = self._check_q(q)
-        xdot = check_vector(xdot, self.dim, "xdot")
+        q = as_vector(q, self.model.nq, "q")
+        xdot = as_vector(xdot, self.dim, "xdot")
         dt = real("dt", dt, positive=True)
-        if self._last_q is None or (np.abs(q - self._last_q) > self._jump * dt).any():
+        plan = self._plan if self._stack is None else self._plan_developed_view
+        q, states, x, error, jac, solution, shrink = plan(q, xdot, dt, target)
+        degenerate = any(task.degenerate for task in self._degenerable)
+        if self.corrector and solution.movable:  # else every joint is stopped or locked
+            q_next, qdot = self._correct(q, jac, states, solution, dt)
+        else:
+            q_next, qdot = solution.q_next, solution.qdot.copy()
+        report = None
+        if self.guard is not None:
+            report = self.guard.check(q, q_next)
+            if not isinstance(report, GuardReport) or not 0.0 <= report.scale <= 1.0:
+                raise ParameterError(
+                    f"guard {self.guard!r} must return a GuardReport with a scale in [0, 1], "
+                    f"got {report!r}"
+                )
+            if report.scale < 1.0:  # slow down along the same direction (or halt)
+                qdot = qdot * report.scale
+                q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)
+        self._last_q = q_next.copy()
+        limited = solution.limited
+        return JogStep(
+            q_next,
+            qdot,
+            x,
+            error,
+            solution.sigma_min,
+            solution.damping,
+            solution.scale * shrink,
+            solution.beta,
+            tuple(self.joint_names[i] for i in np.flatnonzero(limited))
+            if solution.any_limited
+            else (),
+            degenerate,
+            report,
+        )
+
+    def _checked(self, q: np.ndarray, xdot: np.ndarray, dt: float) -> np.ndarray:
+        """``q`` checked and clipped to the limits (:func:`_check_inputs`), after a
+        :meth:`reset` when it is a new start."""
+        last = _NONE if self._last_q is None else self._last_q
+        status, checked, new_start = _check_inputs(q, xdot, LIMIT_TOLERANCE, last, self._joints, dt)
+        if status:  # raise the error that names the bad value
+            self._check_q(q)
+            check_vector(xdot, self.dim, "xdot")
+        if new_start:
             self.reset()  # a new start: hold the coordinates where this q puts them
+        return checked
+
+    def _plan_developed_view(self, q, xdot, dt, target):
+        """:meth:`_plan` for a stack of developed-view tasks, compiled in one kernel (the
+        same arithmetic, input checks included); the states are the kept array (dim,)."""
+        tracking = target is not None
+        target = check_vector(target, self.dim, "target") if tracking else _NONE
+        self._kinematics(q)  # the kernel asks for q clipped to the limits when it is not
+        result = self._developed_view_kernel(q, xdot, dt, tracking, target)
+        if result[0] == _CLIPPED:
+            q = self._checked(q, xdot, dt)
+            self._kinematics(q)
+            result = self._developed_view_kernel(q, xdot, dt, tracking, target)
+        status, x, error, q_next, *scalars = result
+        if status == _BAD_INPUT:
+            self._checked(q, xdot, dt)  # raises
+        if status == _OVERFLOW:
+            raise ConfigurationError(f"xdot = {xdot.tolist()} is too large (the command overflows)")
+        if status == _POINT_ON_AXIS:
+            point_coordinates(self._point_data()[0], self.radius)  # raises, naming the point
+        if status:
+            self._evaluate([None] * len(self.tasks))  # raises the SingularityError
+        self._reference, self._previous = self._kept[:2]
+        jac, limited, free, inverse, promised, qdot = self._work
+        sigma_min, damping, scale, beta, reach, movable, any_limited, shrink = scalars
+        solution = _Solution(
+            qdot, q_next, limited, free, inverse, sigma_min, damping, scale, beta, promised,
+            reach, movable, any_limited, shrink,
+        )  # fmt: skip
+        return q, self._previous, x, error, jac, solution, shrink
+
+    def _developed_view_kernel(self, q, xdot, dt, tracking, target):
+        """:func:`_developed_view_step` with this controller's arrays."""
+        last = _NONE if self._last_q is None else self._last_q
+        gain = self.null_space_gain if self.optimize and self.points else 0.0
+        return _developed_view_step(
+            q, xdot, dt, last, tracking, target, self._reference is not None, *self._kept,
+            self.data.J, self._support, *self._placement_table(), *self._stack,
+            self.feedback_gain, self._point_slots, *self.objective_function.kernel_arguments,
+            gain, self.joint_limit_gain if self.optimize else 0.0, self._joints, self._locked,
+            self.damping_threshold, self.max_damping, *self._work,
+        )  # fmt: skip
+
+    def _plan(self, q, xdot, dt, target):
+        """The step up to the corrector for any tasks: their states (list) and stacked
+        (x), the error (dim,), the stacked Jacobian (dim, n), the :class:`_Solution` and the
+        shrink factor of a too large command, after the input checks (q returned clipped)."""
+        q = self._checked(q, xdot, dt)
         self._kinematics(q)
-        states, jac = self._evaluate(self._previous)
+        previous = [None] * len(self.tasks) if self._previous is None else self._previous
+        states, jac = self._evaluate(previous)
         if target is not None:
             sizes = np.cumsum([state.size for state in states])
             target = check_vector(target, int(sizes[-1]), "target")
@@ -389,192 +550,233 @@ class JogController:
                 self._reference[i] = task.slide(self._reference[i], states[i], jogged[i])
             errors.append(task.error(self._reference[i], states[i]))
         error = errors[0] if len(errors) == 1 else np.concatenate(errors)
-        degenerate = any(getattr(task, "degenerate", False) for task in self.tasks)
         command = xdot + self.feedback_gain * error
         size = float(np.abs(command).max())
         if not math.isfinite(size):
             raise ConfigurationError(f"xdot = {xdot.tolist()} is too large (the command overflows)")
         shrink = COMMAND_LIMIT / size if size > COMMAND_LIMIT else 1.0
+        gradient = NO_GRADIENT
         if self.optimize and self.points and self.null_space_gain > 0.0:
             gradient = self.null_space_gain * self.objective_function.gradient(*self._point_data())
-        else:
-            gradient = None
         if self.optimize and self.joint_limit_gain > 0.0:
-            centring = -self.joint_limit_gain * (q - self._middle) / self._half_range2
-            gradient = centring if gradient is None else gradient + centring
-        solution = self._solve(q, jac, command * shrink, gradient, dt)
-        qdot, limited = solution.qdot, solution.limited
-        q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)  # rounding guard
-        if self.corrector:
-            q_next = self._correct(q, q_next, jac, qdot * dt, states, solution, dt)
-            qdot = (q_next - q) / dt
-        report = None
-        if self.guard is not None:
-            report = self.guard.check(q, q_next)
-            if not isinstance(report, GuardReport) or not 0.0 <= report.scale <= 1.0:
-                raise ParameterError(
-                    f"guard {self.guard!r} must return a GuardReport with a scale in [0, 1], "
-                    f"got {report!r}"
-                )
-            if report.scale < 1.0:  # slow down along the same direction (or halt)
-                qdot = qdot * report.scale
-                q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)
+            middle, half_range2 = self._joints[_MIDDLE], self._joints[_HALF_RANGE2]
+            centring = -self.joint_limit_gain * (q - middle) / half_range2
+            gradient = centring if gradient is NO_GRADIENT else gradient + centring
+        solved = solve(
+            q, jac, command * shrink, gradient, self._locked, self.lower, self.upper,
+            self._joints[_VMAX], dt, self.damping_threshold, self.max_damping,
+        )  # fmt: skip
         self._previous = states
-        self._last_q = q_next.copy()
-        return JogStep(
-            q=q_next,
-            qdot=qdot,
-            x=states[0].copy() if len(states) == 1 else np.concatenate(states),
-            error=error,
-            sigma_min=solution.sigma_min,
-            damping=solution.damping,
-            velocity_scale=solution.scale * shrink,
-            null_space_scale=solution.beta,
-            limited_joints=tuple(self.joint_names[i] for i in np.flatnonzero(limited))
-            if limited.any()
-            else (),
-            frame_degenerate=degenerate,
-            guard=report,
-        )
+        solution = _Solution(*solved, shrink)
+        return q, states, np.concatenate(states), error, jac, solution, shrink
 
-    def _correct(self, q, q_next, jac, dq, states, solution: _Solution, dt) -> np.ndarray:
-        """Newton corrections at ``q_next`` so that the task moves by ``jac @ dq`` (what the
-        linear model promised): a null-space step then leaves the task still and a jogged
-        coordinate moves as commanded, up to O(|dq|^3) after one correction; another one is
-        made while |last correction| |dq| > 1e-11 (three at most: the Jacobian at q is
-        reused, so each one gains a factor ~|dq|). A correction that would cross a position
-        or velocity limit is not applied."""
+    def _correct(self, q, jac, states, solution, dt) -> tuple[np.ndarray, np.ndarray]:
+        """Newton corrections at ``q_next`` so that the task moves by what the linear model
+        promised (``solution.promised`` = J dq): a null-space step then leaves the task still
+        and a jogged coordinate moves as commanded, up to O(|dq|^3) after one correction;
+        another one is made while |last correction| |dq| > 1e-11 (three at most: the
+        Jacobian at q is reused, so each one gains a factor ~|dq|). A correction that would
+        cross a position or velocity limit is not applied
+        (:func:`robin_pin.solver.correction`). Returns q_next and qdot = (q_next - q) / dt."""
         model, data = self.model, self.data
-        free, inverse = solution.free, solution.inverse
-        if not free.any():  # every joint stopped at a limit or locked: nothing to correct
-            return q_next
-        all_free = free.all()
-        jf = jac if all_free else jac[:, free]
-        goal = jac @ dq
-        reach = float(np.abs(dq).max())
+        fixed = (q, jac, solution.free, solution.inverse, solution.promised)
+        q_next, qdot = solution.q_next, None
         for _ in range(CORRECTOR_ITERATIONS):
             pin.forwardKinematics(model, data, q_next)
-            placements = [pin.updateFramePlacement(model, data, i) for i in self._frame_ids]
-            moved = self._measure(placements, states)
-            errors = [
-                task.error(a, b) for task, a, b in zip(self.tasks, states, moved, strict=True)
-            ]
-            residual = goal + (errors[0] if len(errors) == 1 else np.concatenate(errors))
-            change = jf.T @ (inverse @ residual)
-            if all_free:
-                corrected = q_next + change
+            for i in self._frame_ids:
+                pin.updateFramePlacement(model, data, i)
+            if self._stack is None:
+                moved = self._measure(self._placements, states)
+                errors = [
+                    task.error(a, b) for task, a, b in zip(self.tasks, states, moved, strict=True)
+                ]
+                error = errors[0] if len(errors) == 1 else np.concatenate(errors)
+                q_next, again = correction(
+                    q, q_next, jac, solution.free, solution.inverse, solution.promised + error,
+                    self.lower, self.upper, self.velocity_limit, dt, solution.reach,
+                )  # fmt: skip
             else:
-                corrected = q_next.copy()
-                corrected[free] += change
-            step = np.abs(corrected - q)
-            if (
-                (corrected > self.upper).any()
-                or (corrected < self.lower).any()
-                or (step > self.velocity_limit * dt).any()
-            ):
-                return q_next
-            q_next = corrected
-            # the Jacobian at q is reused: the next residual is about |change| |dq|
-            if np.abs(change).max() * reach <= 1e-11:
+                table, rows = self._placement_table()
+                status, q_next, qdot, again = _developed_view_correction(
+                    states, table, rows, *self._stack, q_next, *fixed, self._joints, dt,
+                    solution.reach,
+                )  # fmt: skip
+                if status:
+                    self._measure(self._placements, [None] * len(self.tasks))  # raises it
+            if not again:
                 break
-        return q_next
-
-    def _solve(self, q, jac, command, gradient, dt) -> _Solution:
-        """Damped pseudo-inverse and null-space term, within the limits.
-
-        The null-space motion is scaled first (beta), the task motion only when it alone
-        exceeds a velocity limit (s, direction kept); joints that would cross a position
-        limit are stopped at it and the remaining joints re-solved.
-        """
-        n = self.model.nv
-        fixed = self._locked.copy()
-        limited = np.zeros(n, dtype=bool)
-        qdot = np.zeros(n)
-        vmax = self.velocity_limit * VELOCITY_HEADROOM
-        g = _NO_GRADIENT if gradient is None else gradient
-        for _ in range(n + 1):
-            free = ~fixed
-            qdot, inverse, sigma_min, damping, scale, beta = _solve_kernel(
-                jac, free, qdot, command, g, vmax, self.damping_threshold, self.max_damping
-            )
-            q_next = q + qdot * dt
-            over = (q_next > self.upper) | (q_next < self.lower)
-            if not over.any():
-                break
-            over &= free
-            qdot[over] = (np.clip(q_next[over], self.lower[over], self.upper[over]) - q[over]) / dt
-            fixed |= over
-            limited |= over
-        return _Solution(qdot, limited, free, inverse, sigma_min, damping, scale, beta)
+        return q_next, (q_next - q) / dt if qdot is None else qdot
 
 
-_NO_GRADIENT = np.zeros(0)
+#: Reference / previous / last-configuration argument of the compiled kernels: "none".
+_NONE = np.zeros(0)
+#: Status codes of the compiled step beyond those of the developed view (1, 2).
+_OVERFLOW, _POINT_ON_AXIS, _BAD_INPUT, _CLIPPED = 3, 4, 5, 6
+#: Rows of JogController._joints: position limits, velocity limits with and without the
+#: headroom, middle and squared half range of each joint, largest jump of a continued run.
+_LOWER, _UPPER, _VMAX, _VLIMIT, _MIDDLE, _HALF_RANGE2, _JUMP = range(7)
 
 
 @njit(cache=True)
-def _solve_kernel(
-    jac, free, fixed_qdot, command, gradient, vmax, threshold, max_damping
+def _check_inputs(q, xdot, tolerance, last, joints, dt):  # pragma: no cover - compiled
+    """Status (0, or _BAD_INPUT when q or xdot is not finite or q is farther than
+    ``tolerance`` outside its limits), ``q`` clipped to the limits, and whether this is a
+    new start (no ``last`` configuration, or a joint farther than the jump dt from it);
+    ``joints``: JogController._joints."""
+    status = 0
+    for v in xdot:
+        if not math.isfinite(v):
+            status = _BAD_INPUT
+    lower, upper, jump = joints[_LOWER], joints[_UPPER], joints[_JUMP]
+    clipped = q.copy()
+    new_start = last.size == 0
+    for i in range(q.size):
+        if not math.isfinite(q[i]) or q[i] < lower[i] - tolerance or q[i] > upper[i] + tolerance:
+            status = _BAD_INPUT
+        clipped[i] = min(max(q[i], lower[i]), upper[i])
+        if not new_start and abs(clipped[i] - last[i]) > jump[i] * dt:
+            new_start = True
+    return status, clipped, new_start
+
+
+@njit(cache=True)
+def _developed_view_step(
+    q, xdot, dt, last, tracking, target, held, reference, previous, jogged,
+    joint_jacobians, support, table, rows, slots, kinds, radii, feedback_gain, point_slots,
+    radius, h_star, k2, centres, reach2, r2, span, weight, inlet, report_form,
+    gain, centring_gain, joints, locked, threshold, max_damping,
+    out_jac, out_limited, out_free, out_inverse, out_promised, out_qdot,
+):  # fmt: skip  # pragma: no cover - compiled
+    """:meth:`JogController._plan` for a stack of developed-view tasks (see
+    :func:`robin_pin.tasks.developed_view_stack` for the task arrays), reading the frames
+    from ``table`` (K, 12) (:func:`robin_pin.kinematics.placement_table`) at ``rows``: the
+    task frames, then the points.
+
+    The kept arrays (dim,) ``reference``, ``previous`` (valid when ``held``; else this is
+    a new start) and ``jogged`` are updated in place (the reference slid to the jogged
+    coordinates, or ``target`` when ``tracking``), and so are the ``out_*`` arrays: the
+    Jacobian and the :func:`robin_pin.solver.solve` limited and free joints, inverse,
+    promised task motion and qdot (returning arrays costs more than computing them).
+    Returns status (0; _BAD_INPUT, _CLIPPED for a q to clip first (:func:`_check_inputs`
+    with ``last``), a developed-view status, _OVERFLOW or _POINT_ON_AXIS; then nothing is
+    updated), the state x, the error, then q_next, sigma_min,
+    lambda, s, beta, reach, movable and any_limited of the solve, and the shrink factor of
+    a too large command."""
+    none = q.copy()
+    failed = (none, none, none, 0.0, 0.0, 1.0, 0.0, 0.0, False, False, 1.0)
+    status, clipped, new_start = _check_inputs(q, xdot, LIMIT_TOLERANCE, last, joints, dt)
+    if status:
+        return (status, *failed)
+    for i in range(q.size):
+        if clipped[i] != q[i]:
+            return (_CLIPPED, *failed)
+    held = held and not new_start
+    origins, axes = _origins_and_axes(table, rows)
+    jacobians = lwa_jacobians(joint_jacobians, support, origins)
+    status, state, jac = developed_view_stack(
+        jacobians, origins, axes, slots, kinds, radii, previous, held
+    )
+    if status:
+        return (status, *failed)
+    if tracking:
+        ref = target.copy()
+    elif not held:
+        ref = state.copy()
+    else:  # a coordinate released now is held where this step finds it (after its last jog)
+        ref = reference.copy()
+        for k in range(ref.size):
+            if xdot[k] != 0.0 or jogged[k]:
+                ref[k] = state[k]
+    error = developed_view_error(ref, state, kinds)
+    command = xdot + feedback_gain * error
+    size = np.abs(command).max()
+    if not math.isfinite(size):
+        return (_OVERFLOW, *failed)
+    shrink = COMMAND_LIMIT / size if size > COMMAND_LIMIT else 1.0
+    gradient = NO_GRADIENT
+    if gain > 0.0 and point_slots.size > 0:
+        terms = objective_kernel(
+            origins[point_slots], jacobians[point_slots], radius, h_star, k2, centres,
+            reach2, r2, span, weight, inlet, report_form,
+        )  # fmt: skip
+        if terms[1] < SINGULAR_TOLERANCE:  # a point on the pipe axis
+            return (_POINT_ON_AXIS, *failed)
+        gradient = gain * terms[6]
+    if centring_gain > 0.0:
+        centring = -centring_gain * (q - joints[_MIDDLE]) / joints[_HALF_RANGE2]
+        gradient = centring if gradient.size == 0 else gradient + centring
+    lower, upper = joints[_LOWER], joints[_UPPER]
+    solved = solve(
+        q, jac, command * shrink, gradient, locked, lower, upper, joints[_VMAX], dt, threshold,
+        max_damping,
+    )  # fmt: skip
+    qdot, q_next, limited, free, inverse, sigma_min, damping, scale, beta, promised = solved[:10]
+    reach, movable, any_limited = solved[10:]
+    reference[:], previous[:] = ref, state
+    for k in range(jogged.size):
+        jogged[k] = xdot[k] != 0.0
+    out_jac[:], out_limited[:], out_free[:] = jac, limited, free
+    out_inverse[:], out_promised[:], out_qdot[:] = inverse, promised, qdot
+    scalars = (sigma_min, damping, scale, beta, reach, movable, any_limited, shrink)
+    return (0, state, error, q_next, *scalars)
+
+
+@njit(cache=True)
+def _developed_view_correction(
+    states,
+    table,
+    rows,
+    slots,
+    kinds,
+    radii,
+    q_next,
+    q,
+    jac,
+    free,
+    inverse,
+    promised,
+    joints,
+    dt,
+    reach,
 ):  # pragma: no cover - compiled
-    """qdot = s J^+ v + beta (I - J^+ J) g over the ``free`` joints, the others keeping
-    ``fixed_qdot``: J^+ = J^T (J J^T + lambda^2 I)^-1 with lambda = max_damping
-    sqrt(1 - (sigma_min / threshold)^2) below the threshold (else 0), s <= 1 the largest
-    scale of the task part within ``vmax``, beta in [0, 1] the largest share of the
-    null-space part within it. Returns qdot, (J J^T + lambda^2 I)^-1, sigma_min, lambda,
-    s, beta."""
-    m, n = jac.shape
-    columns = np.flatnonzero(free)
-    jf = np.empty((m, columns.size))
-    for k in range(columns.size):
-        jf[:, k] = jac[:, columns[k]]
-    rhs = command.copy()
-    for col in range(n):
-        if not free[col]:
-            rhs -= jac[:, col] * fixed_qdot[col]
-    values, vectors = np.linalg.eigh(jf @ jf.T)
-    sigma_min = math.sqrt(max(values[0], 0.0))
-    damping = 0.0
-    if sigma_min < threshold:
-        damping = max_damping * math.sqrt(1.0 - (sigma_min / threshold) ** 2)
-    shifted = values + damping * damping
-    for k in range(m):  # exactly singular and no damping allowed: drop that direction
-        if shifted[k] <= 0.0:
-            shifted[k] = np.inf
-    inverse = (vectors / shifted) @ vectors.T
-    task = fixed_qdot.copy()
-    part = jf.T @ (inverse @ rhs)
-    for k in range(columns.size):
-        task[columns[k]] = part[k]
-    scale = 1.0
-    for col in range(n):
-        if abs(task[col]) * scale > vmax[col]:
-            scale = vmax[col] / abs(task[col])
-    task *= scale
-    beta = 0.0
-    if gradient.size == 0:
-        return task, inverse, sigma_min, damping, scale, beta
-    g = np.empty(columns.size)
-    for k in range(columns.size):
-        g[k] = gradient[columns[k]]
-    projected = g - jf.T @ (inverse @ (jf @ g))
-    beta = 1.0
-    for k in range(columns.size):  # |task + beta null| <= vmax, |task| <= vmax already
-        col = columns[k]
-        if projected[k] > 0.0:
-            beta = min(beta, (vmax[col] - task[col]) / projected[k])
-        elif projected[k] < 0.0:
-            beta = min(beta, (vmax[col] + task[col]) / -projected[k])
-    beta = max(beta, 0.0)
-    qdot = task.copy()
-    for k in range(columns.size):
-        qdot[columns[k]] += beta * projected[k]
-    return qdot, inverse, sigma_min, damping, scale, beta
+    """One :func:`robin_pin.solver.correction` of a developed-view stack: the residual is
+    the ``promised`` task motion minus the motion from ``states`` to the coordinates now
+    (the task frames read from ``table`` at ``rows``). Returns the developed-view status,
+    the configuration, (it - q) / dt and whether to correct again."""
+    origins, axes = _origins_and_axes(table, rows[: slots.max() + 1])
+    status, moved, _ = developed_view_stack(
+        _NO_JACOBIANS, origins, axes, slots, kinds, radii, states, True
+    )
+    if status:
+        return status, q_next, q_next, False
+    residual = promised + developed_view_error(states, moved, kinds)
+    q_next, again = correction(
+        q, q_next, jac, free, inverse, residual, joints[_LOWER], joints[_UPPER],
+        joints[_VLIMIT], dt, reach,
+    )  # fmt: skip
+    return 0, q_next, (q_next - q) / dt, again
 
 
-@dataclass
-class _Solution:
-    """What :meth:`JogController._solve` found (the inverse is reused by the corrector)."""
+@njit(cache=True)
+def _origins_and_axes(table, rows):  # pragma: no cover - compiled
+    """Origins and z axes (len(rows), 3) of the placements ``table[rows]`` (K, 12)."""
+    origins, axes = np.empty((rows.size, 3)), np.empty((rows.size, 3))
+    for k in range(rows.size):
+        for c in range(3):
+            axes[k, c] = table[rows[k], 6 + c]  # the third column of the rotation
+            origins[k, c] = table[rows[k], 9 + c]
+    return origins, axes
+
+
+_NO_JACOBIANS = np.zeros((0, 6, 0))
+
+
+class _Solution(NamedTuple):
+    """What :func:`robin_pin.solver.solve` found (the inverse is reused by the corrector),
+    and the shrink factor of a too large command."""
 
     qdot: np.ndarray
+    q_next: np.ndarray
     limited: np.ndarray
     free: np.ndarray
     inverse: np.ndarray
@@ -582,6 +784,11 @@ class _Solution:
     damping: float
     scale: float
     beta: float
+    promised: np.ndarray
+    reach: float
+    movable: bool
+    any_limited: bool
+    shrink: float
 
 
 def conventional_controller(

@@ -6,18 +6,21 @@ angular velocity]`` expressed in frame 0 (Pinocchio's ``LOCAL_WORLD_ALIGNED``).
 
 from __future__ import annotations
 
+import ctypes
 from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 from robin_pin.exceptions import ConfigurationError, FrameError
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-def check_vector(values: object, size: int, name: str = "q") -> np.ndarray:
-    """``values`` as a finite float array of shape ``(size,)``, or a ConfigurationError."""
+def as_vector(values: object, size: int, name: str = "q") -> np.ndarray:
+    """``values`` as a float array of shape ``(size,)`` (maybe not finite: see
+    :func:`check_vector`), or a ConfigurationError."""
     if getattr(values, "dtype", None) is not None and values.dtype.kind == "c":
         raise ConfigurationError(f"{name} must be real, got complex values {values!r}")
     try:
@@ -26,6 +29,12 @@ def check_vector(values: object, size: int, name: str = "q") -> np.ndarray:
         raise ConfigurationError(f"{name} must be {size} real numbers, got {values!r}") from None
     if array.shape != (size,):
         raise ConfigurationError(f"{name} must have shape ({size},), got shape {array.shape}")
+    return array
+
+
+def check_vector(values: object, size: int, name: str = "q") -> np.ndarray:
+    """``values`` as a finite float array of shape ``(size,)``, or a ConfigurationError."""
+    array = as_vector(values, size, name)
     if not np.isfinite(array).all():
         i = int(np.flatnonzero(~np.isfinite(array))[0])
         raise ConfigurationError(f"{name}[{i}] = {float(array[i])!r} is not finite")
@@ -85,3 +94,76 @@ def frame_jacobian_derivatives(
     pin.computeJointJacobiansTimeVariation(model, data, q, v)
     pin.updateFramePlacements(model, data)
     return np.stack([pin.getFrameJacobianTimeVariation(model, data, i, LWA) for i in ids])
+
+
+#: Offsets of a placement's rotation (column-major) and translation in Pinocchio's SE3.
+_ROTATION, _TRANSLATION = 0, 9
+
+
+def placement_table(data: pin.Data) -> np.ndarray | None:
+    """``data.oMf`` as a live array ``(nframes, 12)`` [rotation column-major (9),
+    translation (3)] that follows every kinematics pass, read in place (no copy), or None
+    when this Pinocchio build lays the placements out otherwise (then read them one by one).
+
+    Valid as long as ``data`` lives (the array keeps no reference to it: keep ``data``).
+    """
+    placements = data.oMf
+    count = len(placements)
+    start = placements[0].rotation.ctypes.data
+    stride = placements[1].rotation.ctypes.data - start if count > 1 else 96
+    for i in range(count):
+        m = placements[i]
+        if (
+            m.rotation.ctypes.data != start + i * stride
+            or m.translation.ctypes.data != start + i * stride + 8 * _TRANSLATION
+            or not m.rotation.flags.f_contiguous
+        ):
+            return None
+    if stride % 8 or stride < 96:
+        return None
+    width = stride // 8
+    buffer = (ctypes.c_double * (width * (count - 1) + 12)).from_address(start)
+    table = np.lib.stride_tricks.as_strided(
+        np.frombuffer(buffer, dtype=float), shape=(count, 12), strides=(stride, 8)
+    )
+    for i in range(count):  # the same numbers as the placements
+        m = placements[i]
+        if not (
+            np.array_equal(table[i, :9], m.rotation.ravel(order="F"))
+            and np.array_equal(table[i, 9:], m.translation)
+        ):
+            return None
+    table.flags.writeable = False
+    return table
+
+
+def support_mask(model: pin.Model, frame_ids: Sequence[int]) -> np.ndarray:
+    """Which velocity coordinates move each frame, shape ``(len(frame_ids), nv)`` bool: the
+    joints supporting the frame's parent joint."""
+    mask = np.zeros((len(frame_ids), model.nv), dtype=bool)
+    for row, i in enumerate(frame_ids):
+        for joint in model.supports[model.frames[i].parentJoint][1:]:  # [0] is the universe
+            start = model.joints[joint].idx_v
+            mask[row, start : start + model.joints[joint].nv] = True
+    return mask
+
+
+@njit(cache=True)
+def lwa_jacobians(joint_jacobians, support, origins):  # pragma: no cover - compiled
+    """Frame Jacobians (F, 6, nv) (LOCAL_WORLD_ALIGNED: [v of the origin; omega] in frame 0)
+    of frames with ``origins`` (F, 3) in frame 0 [m], from the columns (v; omega) of
+    ``joint_jacobians`` (6, nv) (Pinocchio's ``data.J``, world frame): v + omega x O and
+    omega for the columns that ``support`` (F, nv) bool marks, zero elsewhere (what
+    ``pin.getFrameJacobian(..., LOCAL_WORLD_ALIGNED)`` gives, without a call per frame)."""
+    count, n = origins.shape[0], joint_jacobians.shape[1]
+    out = np.zeros((count, 6, n))
+    for i in range(count):
+        x, y, z = origins[i, 0], origins[i, 1], origins[i, 2]
+        for col in range(n):
+            if support[i, col]:
+                v, w = joint_jacobians[:3, col], joint_jacobians[3:, col]
+                out[i, 0, col] = v[0] + w[1] * z - w[2] * y
+                out[i, 1, col] = v[1] + w[2] * x - w[0] * z
+                out[i, 2, col] = v[2] + w[0] * y - w[1] * x
+                out[i, 3, col], out[i, 4, col], out[i, 5, col] = w[0], w[1], w[2]
+    return out

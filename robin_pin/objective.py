@@ -162,6 +162,20 @@ class Objective:
         self._span = self._reach2 - self._r2
         # w_j k1_i of the points (P) then of the links (P - 1): shape (m, 2 P - 1)
         self._weight = weights * np.concatenate([self.obstacle_weights, self.obstacle_weights[:-1]])
+        #: The arguments of :func:`objective_kernel` after the points and their Jacobians,
+        #: for compiled callers such as the JOG step.
+        self.kernel_arguments = (
+            self.radius,
+            self.h_star,
+            self.height_weights,
+            self._centres,
+            self._reach2,
+            self._r2,
+            self._span,
+            self._weight,
+            self._inlet,
+            self.margin == 0.0,
+        )
 
     def _evaluate(self, origins: np.ndarray, linear_jacobians: np.ndarray | None = None):
         """Points (P, 3), w2, w1 (m,), w3 (m,), dw/dq (n,) and the squared distances
@@ -181,19 +195,8 @@ class Objective:
                 raise ConfigurationError(
                     f"linear_jacobians must be finite, shape ({count}, 3, n), got shape {jac.shape}"
                 )
-        points, rho_min, w1, w2, w3, d2, grad = _objective_kernel(
-            origins,
-            jac,
-            self.radius,
-            self.h_star,
-            self.height_weights,
-            self._centres,
-            self._reach2,
-            self._r2,
-            self._span,
-            self._weight,
-            self._inlet,
-            self.margin == 0.0,
+        points, rho_min, w1, w2, w3, d2, grad = objective_kernel(
+            origins, jac, *self.kernel_arguments
         )
         if rho_min < SINGULAR_TOLERANCE:
             point_coordinates(origins, self.radius)  # raises SingularityError naming the point
@@ -229,11 +232,14 @@ _NO_JACOBIAN = np.zeros((0, 3, 0))
 
 
 @njit(cache=True)
-def _objective_kernel(
+def objective_kernel(
     origins, jac, radius, h_star, k2, centres, reach2, r2, span, weight, inlet, report_form
 ):  # pragma: no cover - compiled
-    """w2, w1, w3, the squared distances and dw/dq (eq. 23-30) in one pass over the P
-    points, P - 1 links and m obstacles; jac (P, 3, n) or (0, 3, 0) for no gradient.
+    """The points' (l, z, h) (P, 3), their smallest distance from the pipe axis [m], w1,
+    w2, w3, the squared distances and dw/dq (eq. 23-30) in one pass over the P ``origins``
+    (P, 3), P - 1 links and m obstacles; ``jac`` (P, 3 or 6, n) the points' frame Jacobians
+    in frame 0 (only the linear rows 0-2 are read) or (0, 3, 0) for no gradient; the other
+    arguments are :attr:`Objective.kernel_arguments`.
     The penalty f of d^2 is d^2 - r^2 (report_form) or -(r_m^2 - d^2)^2 / (r_m^2 - r^2);
     for an ``inlet`` obstacle d^2 is s^2, the squared distance from the branch axis."""
     count = origins.shape[0]

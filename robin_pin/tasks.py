@@ -13,8 +13,9 @@ from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
-from robin_pin.developed_view import COORDINATES, check_radius, frame_terms
+from robin_pin.developed_view import COORDINATES, check_radius, frame_kernel, frame_terms
 from robin_pin.exceptions import ParameterError
 from robin_pin.kinematics import cross
 
@@ -109,6 +110,73 @@ class DevelopedViewTask:
 
     def slide(self, reference: np.ndarray, state: np.ndarray, jogged: np.ndarray) -> np.ndarray:
         return np.where(jogged, state, reference)
+
+
+def developed_view_arrays(
+    tasks: Sequence[Task], frames: Sequence[str]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The compiled form of a stack of :class:`DevelopedViewTask` for
+    :func:`developed_view_stack`: per stacked coordinate, the index of its frame in
+    ``frames``, its kind (index in COORDINATES) and its pipe radius [m]. None when a task
+    is of another kind."""
+    if not all(type(task) is DevelopedViewTask for task in tasks):
+        return None
+    slots = [frames.index(task.frames[0]) for task in tasks for _ in task.coordinates]
+    kinds = [COORDINATES.index(c) for task in tasks for c in task.coordinates]
+    radii = [task.radius for task in tasks for _ in task.coordinates]
+    return np.array(slots), np.array(kinds), np.array(radii, dtype=float)
+
+
+@njit(cache=True)
+def developed_view_error(reference, state, kinds):  # pragma: no cover - compiled
+    """reference - state (dim,) of stacked developed-view coordinates, alpha wrapped to
+    [-pi, pi] (the compiled :meth:`DevelopedViewTask.error`)."""
+    e = reference - state
+    turn = 2.0 * math.pi
+    for k in range(e.size):
+        if kinds[k] == 3:
+            e[k] -= turn * round(e[k] / turn)
+    return e
+
+
+@njit(cache=True)
+def developed_view_stack(
+    jacobians, origins, axes, slots, kinds, radii, previous, unwrap
+):  # pragma: no cover - compiled
+    """Stacked developed-view coordinates, the compiled form of a stack of
+    :class:`DevelopedViewTask`: coordinate k is ``COORDINATES[kinds[k]]`` of frame
+    ``slots[k]`` on a pipe of radius ``radii[k]`` [m].
+
+    ``origins`` and z ``axes`` (F, 3) of the frames in frame 0; l is unwrapped to within
+    pi R of ``previous`` (dim,) when ``unwrap``. ``jacobians`` (F, 6, n): the frames'
+    LOCAL_WORLD_ALIGNED Jacobians, or (0, 6, 0) for the state alone. Returns the status of
+    the first singular coordinate (0: none, see
+    :func:`robin_pin.developed_view.frame_kernel`), the state (dim,) and d(state)/dq
+    (dim, n) = M J (eq. 21), or (dim, 0).
+    """
+    dim, n = slots.size, jacobians.shape[2]
+    rows_wanted = jacobians.shape[0] > 0
+    state = np.empty(dim)
+    jac = np.zeros((dim, n))
+    for k in range(dim):
+        f, kind = slots[k], kinds[k]
+        o, a = origins[f], axes[f]
+        status, values, rows = frame_kernel(
+            o[0], o[1], o[2], a[0], a[1], a[2], radii[k], kind == 3, rows_wanted
+        )
+        if status:
+            return status, state, jac
+        value = values[kind]
+        if kind == 0 and unwrap:
+            period = 2.0 * math.pi * radii[k]
+            value += period * round((previous[k] - value) / period)
+        state[k] = value
+        for col in range(n):
+            total = 0.0
+            for r in range(6):
+                total += rows[kind, r] * jacobians[f, r, col]
+            jac[k, col] = total
+    return 0, state, jac
 
 
 def moving_frame(axis: np.ndarray) -> tuple[np.ndarray, bool]:

@@ -1,0 +1,220 @@
+"""The compiled numerical core of a JOG step: damped least squares with the null-space term
+within the joint limits (report eq. 11), and the Newton correction of the step.
+
+Plain arrays in and out (shapes in the docstrings), so that every task kind shares them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: Gradient argument meaning "no null-space term".
+NO_GRADIENT = np.zeros(0)
+
+
+@njit(cache=True)
+def symmetric_eigen(matrix):  # pragma: no cover - compiled
+    """Eigenvalues (m,) in ascending order and orthonormal eigenvectors (columns, (m, m)) of
+    a small symmetric matrix, by cyclic Jacobi rotations: for the m x m Gram matrix of an
+    m-row task (m <= ~10) much cheaper than LAPACK, and accurate to rounding."""
+    m = matrix.shape[0]
+    d = matrix.copy()
+    v = np.eye(m)
+    for _ in range(60):
+        rotated = False
+        for p in range(m - 1):
+            for r in range(p + 1, m):
+                apr = d[p, r]
+                # negligible against both diagonal entries: zero (relative accuracy kept)
+                if abs(apr) <= 1e-18 * math.sqrt(abs(d[p, p] * d[r, r])) or apr == 0.0:
+                    d[p, r] = d[r, p] = 0.0
+                    continue
+                rotated = True
+                theta = (d[r, r] - d[p, p]) / (2.0 * apr)
+                t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                if theta < 0.0:
+                    t = -t
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(m):  # d <- d G (columns p, r)
+                    dkp, dkr = d[k, p], d[k, r]
+                    d[k, p], d[k, r] = c * dkp - s * dkr, s * dkp + c * dkr
+                for k in range(m):  # d <- G^T d (rows p, r)
+                    dpk, drk = d[p, k], d[r, k]
+                    d[p, k], d[r, k] = c * dpk - s * drk, s * dpk + c * drk
+                for k in range(m):
+                    vkp, vkr = v[k, p], v[k, r]
+                    v[k, p], v[k, r] = c * vkp - s * vkr, s * vkp + c * vkr
+        if not rotated:
+            break
+    values = np.empty(m)
+    for k in range(m):
+        values[k] = d[k, k]
+    order = np.argsort(values)
+    return values[order], v[:, order]
+
+
+@njit(cache=True)
+def damped_solve(
+    jac, free, fixed_qdot, command, gradient, vmax, threshold, max_damping
+):  # pragma: no cover - compiled
+    """qdot = s J^+ v + beta (I - J^+ J) g over the ``free`` joints, the others keeping
+    ``fixed_qdot``: J^+ = J^T (J J^T + lambda^2 I)^-1 with lambda = max_damping
+    sqrt(1 - (sigma_min / threshold)^2) below the threshold (else 0), s <= 1 the largest
+    scale of the task part within ``vmax``, beta in [0, 1] the largest share of the
+    null-space part within it. ``jac`` (m, n), ``command`` v (m,), ``gradient`` g (n,) or
+    (0,) for none. Returns qdot (n,), (J J^T + lambda^2 I)^-1 (m, m), sigma_min, lambda, s,
+    beta. Small loops throughout: m is the task dimension (4 for the JOG)."""
+    m, n = jac.shape
+    columns = np.flatnonzero(free)
+    rhs = command.copy()
+    for col in range(n):
+        if not free[col]:
+            for a in range(m):
+                rhs[a] -= jac[a, col] * fixed_qdot[col]
+    gram = np.empty((m, m))
+    for a in range(m):
+        for b in range(a, m):
+            total = 0.0
+            for col in columns:
+                total += jac[a, col] * jac[b, col]
+            gram[a, b] = gram[b, a] = total
+    values, vectors = symmetric_eigen(gram)
+    sigma_min = math.sqrt(max(values[0], 0.0))
+    damping = 0.0
+    if sigma_min < threshold:
+        damping = max_damping * math.sqrt(1.0 - (sigma_min / threshold) ** 2)
+    shifted = values + damping * damping
+    for k in range(m):  # exactly singular and no damping allowed: drop that direction
+        if shifted[k] <= 0.0:
+            shifted[k] = np.inf
+    inverse = np.zeros((m, m))
+    for a in range(m):
+        for b in range(m):
+            for k in range(m):
+                inverse[a, b] += vectors[a, k] * vectors[b, k] / shifted[k]
+    task = fixed_qdot.copy()
+    weights = _times(inverse, rhs)
+    for col in columns:
+        task[col] = _column_dot(jac, col, weights)
+    scale = 1.0
+    for col in range(n):
+        if abs(task[col]) * scale > vmax[col]:
+            scale = vmax[col] / abs(task[col])
+    task *= scale
+    beta = 0.0
+    if gradient.size == 0:
+        return task, inverse, sigma_min, damping, scale, beta
+    moved = np.zeros(m)  # J_f g
+    for col in columns:
+        for a in range(m):
+            moved[a] += jac[a, col] * gradient[col]
+    weights = _times(inverse, moved)
+    projected = np.zeros(n)  # (I - J^+ J) g on the free joints
+    for col in columns:
+        projected[col] = gradient[col] - _column_dot(jac, col, weights)
+    beta = 1.0
+    for col in columns:  # |task + beta null| <= vmax, |task| <= vmax already
+        if projected[col] > 0.0:
+            beta = min(beta, (vmax[col] - task[col]) / projected[col])
+        elif projected[col] < 0.0:
+            beta = min(beta, (vmax[col] + task[col]) / -projected[col])
+    beta = max(beta, 0.0)
+    qdot = task.copy()
+    for col in columns:
+        qdot[col] += beta * projected[col]
+    return qdot, inverse, sigma_min, damping, scale, beta
+
+
+@njit(cache=True)
+def _times(matrix, vector):  # pragma: no cover - compiled
+    """matrix (m, m) @ vector (m,) in a loop (BLAS costs more than it saves at m = 4)."""
+    m = vector.size
+    out = np.zeros(m)
+    for a in range(m):
+        for b in range(m):
+            out[a] += matrix[a, b] * vector[b]
+    return out
+
+
+@njit(cache=True)
+def _column_dot(jac, col, weights):  # pragma: no cover - compiled
+    """jac[:, col] . weights."""
+    total = 0.0
+    for a in range(weights.size):
+        total += jac[a, col] * weights[a]
+    return total
+
+
+@njit(cache=True)
+def solve(
+    q, jac, command, gradient, locked, lower, upper, vmax, dt, threshold, max_damping
+):  # pragma: no cover - compiled
+    """:func:`damped_solve` within the position limits: a joint that would cross ``lower`` or
+    ``upper`` (n,) [rad] in ``dt`` [s] is stopped at the limit and the remaining joints are
+    re-solved (``locked`` (n,) bool never move). Returns qdot (n,) [rad/s], q_next (n,)
+    (clipped to the limits against rounding), the limited joints (n,) bool, the free joints
+    of the last solve (n,) bool, its (J J^T + lambda^2 I)^-1, sigma_min, lambda, s, beta,
+    the task motion J qdot dt (m,) the linear model promises, max |qdot| dt [rad], whether
+    a joint is free (movable) and whether one is limited."""
+    n = q.size
+    fixed = locked.copy()
+    limited = np.zeros(n, dtype=np.bool_)
+    qdot = np.zeros(n)
+    free = ~fixed
+    inverse = np.zeros((jac.shape[0], jac.shape[0]))
+    sigma_min = damping = beta = 0.0
+    scale = 1.0
+    for _ in range(n + 1):
+        free = ~fixed
+        qdot, inverse, sigma_min, damping, scale, beta = damped_solve(
+            jac, free, qdot, command, gradient, vmax, threshold, max_damping
+        )
+        crossed = False
+        for i in range(n):
+            step = q[i] + qdot[i] * dt
+            if (step > upper[i] or step < lower[i]) and free[i]:
+                qdot[i] = (min(max(step, lower[i]), upper[i]) - q[i]) / dt
+                fixed[i] = limited[i] = crossed = True
+        if not crossed:
+            break
+    q_next = np.minimum(np.maximum(q + qdot * dt, lower), upper)
+    dq = qdot * dt
+    promised = np.zeros(jac.shape[0])
+    for col in range(n):
+        for a in range(jac.shape[0]):
+            promised[a] += jac[a, col] * dq[col]
+    reach = np.abs(dq).max()
+    movable, any_limited = free.any(), limited.any()
+    solved = (qdot, q_next, limited, free, inverse, sigma_min, damping, scale, beta, promised)
+    return (*solved, reach, movable, any_limited)
+
+
+@njit(cache=True)
+def correction(
+    q, q_next, jac, free, inverse, residual, lower, upper, vlimit, dt, reach
+):  # pragma: no cover - compiled
+    """One Newton correction of ``q_next`` (n,): + J_f^T (J J^T + lambda^2 I)^-1 residual
+    on the ``free`` joints, with ``jac`` (m, n) and ``inverse`` (m, m) from the solve at
+    ``q`` and ``residual`` (m,) the task motion still missing. A correction that would cross
+    a position limit or move a joint faster than ``vlimit`` [rad/s] over ``dt`` is not
+    applied. Returns the configuration (n,) and whether another correction is worth making
+    (it was applied and |correction| ``reach`` > 1e-11, ``reach`` = max |qdot dt| of the
+    solve)."""
+    weights = _times(inverse, residual)
+    corrected = q_next.copy()
+    largest = 0.0
+    for col in range(q.size):
+        if free[col]:
+            change = _column_dot(jac, col, weights)
+            corrected[col] += change
+            largest = max(largest, abs(change))
+    for col in range(q.size):
+        c = corrected[col]
+        if c > upper[col] or c < lower[col] or abs(c - q[col]) > vlimit[col] * dt:
+            return q_next, False
+    # the Jacobian at q is reused: the next residual is about |change| |dq|
+    return corrected, largest * reach > 1e-11
