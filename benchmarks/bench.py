@@ -16,17 +16,18 @@ Cases (``--list``):
 
 - ``step``: the full ``JogController.step`` of the seed scenario (13 DoF, its 2 obstacles,
   null-space term on, damping and limits checked);
-- ``part.*``: its pieces, called on the same inputs: Pinocchio kinematics
-  (``computeJointJacobians`` + ``updateFramePlacements``, the library calls the controller
-  makes), the six frame Jacobians, the controller's own ``_task_frames``, ``_point_data``,
-  the task's ``evaluate`` (state and Jacobian) or ``measure`` and ``jacobian`` (developed
-  view, eq. 19-21), ``objective_function.gradient`` (eq. 24-29), ``_solve`` (damped
-  inverse, null space, limits) and ``_correct`` where the controller has a Newton
-  corrector. The parts follow the controller's structure: a private seam that is missing
-  is replaced by the equivalent library call, a part the step does not call is marked
-  "not in the sum", and the table says so. ``other`` = step - the sum of the parts
-  (checks, errors, JogStep): an upper bound, since a part timed alone runs on warm caches,
-  faster than inside the step;
+- ``part.*``: its pieces, called on the same inputs. In the sum: Pinocchio's kinematics
+  (``computeJointJacobians`` + ``updateFramePlacements``, the library calls the step
+  makes), the compiled plan (``JogController._developed_view_kernel``: input checks,
+  developed view and its Jacobian, objective gradient, damped solve, null space and
+  limits in one kernel) and the Newton corrector (``_correct``: a forward-kinematics pass
+  and a compiled correction each). Not in the sum, the plan's own pieces, each called
+  alone from Python (so each pays a call, ~0.3-0.5 us, that the plan pays once): the
+  developed view (``lwa_jacobians`` + ``developed_view_stack``, eq. 19-21), the objective
+  gradient (``objective_kernel``, eq. 23-30), the solve (``solver.solve``), and for
+  comparison the six ``pin.getFrameJacobian`` calls a plain controller would make.
+  ``other`` = step - the sum (argument checks, JogStep): an upper bound, since a part timed
+  alone runs on warm caches, faster than inside the step;
 - ``baseline.matlab``: the report's method in plain numpy (``matlab_style.py``);
 - ``baseline.pink``: ``configuration.update`` + ``FrameTask.set_target`` + one
   ``pink.solve_ik`` (FrameTask on ``ee`` + PostureTask, model limits) on the same robot,
@@ -62,16 +63,15 @@ CELLS = (3, 6, 9, 18)
 OPENBLAS_VARIABLES = ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
 PARTS = (
     "kinematics",
-    "frame_jacobians",
-    "task_frames",
-    "point_data",
-    "task_evaluate",
-    "measure",
-    "dv_jacobian",
+    "plan",
+    "correct",
+    "developed_view",
     "objective_gradient",
     "solve",
-    "correct",
+    "frame_jacobians",
 )
+#: The parts the step calls (the others are pieces of the plan, or for comparison).
+IN_STEP = ("kinematics", "plan", "correct")
 #: How many inputs of a step case hit each branch (position_limited re-solves).
 FLAGS = ("velocity_scaled", "null_space_scaled", "position_limited", "damped")
 
@@ -220,176 +220,102 @@ def step_case(controller, inputs, dt, budget, quick, info):
     return measure(fn, len(inputs), budget, quick)
 
 
-def part_case(name, controller, inputs, dt, budget, quick, info):
+def part_case(name, make_controller, inputs, dt, budget, quick, info):
+    """One part of the step on the step's inputs: one controller per input, each holding
+    the kinematics (for the corrector: the plan) of its own q, after one step from it."""
     import numpy as np
     import pinocchio as pin
 
-    LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    model = controller.model
-    task = controller.tasks[0]
-    ee = model.getFrameId(task.frames[0])
-    point_ids = [model.getFrameId(p) for p in controller.points]
-    datas = []
-    for q, _ in inputs:
-        data = model.createData()
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        datas.append(data)
-    placements = [d.oMf[ee].copy() for d in datas]
-    frame_jac = [pin.getFrameJacobian(model, d, ee, LWA) for d in datas]
-    origins = [np.array([d.oMf[i].translation for i in point_ids]) for d in datas]
-    lin_jac = [
-        np.array([pin.getFrameJacobian(model, d, i, LWA)[:3] for i in point_ids]) for d in datas
-    ]
-    jacobians = [controller.task_jacobian(q) for q, _ in inputs]
-    gradients = [controller.null_space_gain * controller.objective_gradient(q) for q, _ in inputs]
-    info["seam"] = "controller"
-    # counted in the sum of the parts that the step is compared with (see summarize)
-    info["in_step"] = name != "frame_jacobians"
+    from robin_pin.jog import VELOCITY_HEADROOM, _origins_and_axes
+    from robin_pin.kinematics import lwa_jacobians
+    from robin_pin.objective import objective_kernel
+    from robin_pin.solver import solve
+    from robin_pin.tasks import developed_view_stack
 
-    def with_data(method):
-        def fn(i):
-            controller.data = datas[i]
-            method()
-
-        return fn
+    controllers = [make_controller() for _ in inputs]
+    first = controllers[0]
+    if getattr(first, "_stack", None) is None:
+        return {"skipped": "the parts follow the compiled developed-view step"}
+    model = first.model
+    info["in_step"] = name in IN_STEP
+    frames = []  # (origins, axes, frame Jacobians) at each input
+    for c, (q, xdot) in zip(controllers, inputs, strict=True):
+        c.step(q, xdot, dt)  # held references, as in a run
+        c._last_q = q.copy()  # the next call continues the run
+        c._kinematics(q)
+        origins, axes = _origins_and_axes(*c._placement_table())
+        frames.append((origins, axes, lwa_jacobians(c.data.J, c._support, origins)))
 
     if name == "kinematics":
         info["seam"] = "library: pin.computeJointJacobians + pin.updateFramePlacements"
-        work = [model.createData() for _ in inputs]
 
         def fn(i):
-            pin.computeJointJacobians(model, work[i], inputs[i][0])
-            pin.updateFramePlacements(model, work[i])
+            data = controllers[i].data
+            pin.computeJointJacobians(model, data, inputs[i][0])
+            pin.updateFramePlacements(model, data)
 
-    elif name == "frame_jacobians":
-        ids = [ee, *point_ids]
-        info["seam"] = f"library: oMf + pin.getFrameJacobian(LWA) for {len(ids)} frames"
-
-        def fn(i):
-            data = datas[i]
-            for f in ids:
-                data.oMf[f]
-                pin.getFrameJacobian(model, data, f, LWA)
-
-    elif name == "task_frames":
-        if hasattr(controller, "_task_frames"):
-            info["seam"] = "JogController._task_frames (private)"
-            fn = with_data(controller._task_frames)
-        else:
-            info["seam"] = "library: oMf + pin.getFrameJacobian of the task frame (no seam)"
-
-            def fn(i):
-                datas[i].oMf[ee]
-                pin.getFrameJacobian(model, datas[i], ee, LWA)
-
-    elif name == "point_data":
-        if hasattr(controller, "_point_data"):
-            info["seam"] = "JogController._point_data (private)"
-            fn = with_data(controller._point_data)
-        else:
-            info["seam"] = "library: stacked oMf and getFrameJacobian[:3] (no seam)"
-
-            def fn(i):
-                data = datas[i]
-                np.array([data.oMf[f].translation for f in point_ids])
-                np.array([pin.getFrameJacobian(model, data, f, LWA)[:3] for f in point_ids])
-
-    elif name == "task_evaluate":
-        if not hasattr(task, "evaluate"):
-            return {"skipped": f"{type(task).__name__} has no evaluate (measure + jacobian)"}
-        info["seam"] = f"{type(task).__name__}.evaluate (state and Jacobian, eq. 19-21)"
+    elif name == "plan":
+        info["seam"] = "JogController._developed_view_kernel (private): the compiled plan"
+        none = np.zeros(0)
 
         def fn(i):
-            task.evaluate([placements[i]], [frame_jac[i]], None)
-
-    elif name == "measure":
-        info["seam"] = f"{type(task).__name__}.measure (eq. 19)"
-        # the step measures through evaluate where the task has it (the corrector measures)
-        info["in_step"] = not hasattr(task, "evaluate")
-
-        def fn(i):
-            task.measure([placements[i]], None)
-
-    elif name == "dv_jacobian":
-        info["in_step"] = not hasattr(task, "evaluate")
-        if hasattr(task, "jacobian"):
-            info["seam"] = f"{type(task).__name__}.jacobian (developed_view.jacobian, eq. 21)"
-
-            def fn(i):
-                task.jacobian([placements[i]], [frame_jac[i]])
-
-        else:
-            import importlib
-
-            # the module (robin_pin.developed_view is also the name of a function)
-            jacobian = importlib.import_module("robin_pin.developed_view").jacobian
-            info["seam"] = "developed_view.jacobian (eq. 21; the step uses task.evaluate)"
-            radius = controller.radius
-
-            def fn(i):
-                m = placements[i]
-                jacobian(frame_jac[i], m.translation, m.rotation[:, 2], radius)
-
-    elif name == "objective_gradient":
-        info["seam"] = "JogController.objective_function.gradient"
-        gradient = controller.objective_function.gradient
-
-        def fn(i):
-            gradient(origins[i], lin_jac[i])
-
-    elif name == "solve":
-        if hasattr(controller, "_solve"):
-            info["seam"] = "JogController._solve (private)"
-            solve = controller._solve
-
-            def fn(i):
-                solve(inputs[i][0], jacobians[i], inputs[i][1], gradients[i], dt)
-
-        else:
-            info["seam"] = "numpy equivalent: J^T (J J^T)^-1 twice, no limits (no seam)"
-
-            def fn(i):
-                J, g, xdot = jacobians[i], gradients[i], inputs[i][1]
-                gram = J @ J.T
-                np.linalg.eigvalsh(gram)
-                J.T @ np.linalg.solve(gram, xdot) + g - J.T @ np.linalg.solve(gram, J @ g)
+            q, xdot = inputs[i]
+            controllers[i]._developed_view_kernel(q, xdot, dt, False, none)
 
     elif name == "correct":
-        if not hasattr(controller, "_correct"):
-            return {"skipped": "this JogController has no Newton corrector (_correct)"}
-        if not getattr(controller, "corrector", False):
+        if not first.corrector:
             return {"skipped": "the corrector is off in this controller"}
-        import inspect
-
-        info["seam"] = "JogController._correct (private): FK pass + Newton corrections"
-        wanted = list(inspect.signature(controller._correct).parameters)
-        prepared = []
-        for k, (q, xdot) in enumerate(inputs):
-            solution = controller._solve(q, jacobians[k], xdot, gradients[k], dt)
-            if isinstance(solution, tuple):  # (qdot, sigma_min, damping, limited, ...)
-                qdot, damping, limited = solution[0], solution[2], solution[3]
-            else:
-                qdot, damping, limited = solution.qdot, solution.damping, solution.limited
-            q_next = np.clip(q + qdot * dt, controller.lower, controller.upper)
-            known = {
-                "q": q,
-                "q_next": q_next,
-                "jac": jacobians[k],
-                "dq": qdot * dt,
-                "states": [task.measure([placements[k]], None)],
-                "fixed": limited | controller._locked,
-                "damping": damping,
-                "solution": solution,
-                "dt": dt,
-            }
-            missing = [w for w in wanted if w not in known]
-            if missing:
-                return {"skipped": f"JogController._correct takes unknown {missing}"}
-            prepared.append([known[w] for w in wanted])
+        info["seam"] = "JogController._correct (private): FK pass + compiled correction each"
+        pairs = zip(controllers, inputs, strict=True)
+        plans = [c._plan_developed_view(q, x, dt, None) for c, (q, x) in pairs]
 
         def fn(i):
-            controller._correct(*prepared[i])
+            q, states, _, _, jac, solution, _ = plans[i]
+            controllers[i]._correct(q, jac, states, solution, dt)
+
+    elif name == "developed_view":
+        info["seam"] = "lwa_jacobians + developed_view_stack (eq. 19-21; inside the plan)"
+
+        def fn(i):
+            c, (origins, axes, _) = controllers[i], frames[i]
+            jacobians = lwa_jacobians(c.data.J, c._support, origins)
+            developed_view_stack(jacobians, origins, axes, *c._stack, c._previous, True)
+
+    elif name == "objective_gradient":
+        info["seam"] = "objective_kernel (eq. 23-30; inside the plan)"
+        points = first._point_slots
+        arguments = first.objective_function.kernel_arguments
+
+        def fn(i):
+            origins, _, jacobians = frames[i]
+            objective_kernel(origins[points], jacobians[points], *arguments)
+
+    elif name == "solve":
+        info["seam"] = "solver.solve (damped inverse, null space, limits; inside the plan)"
+        points = first._point_slots
+        arguments = first.objective_function.kernel_arguments
+        vmax = first.velocity_limit * VELOCITY_HEADROOM
+        prepared = []
+        for c, (q, xdot), frame in zip(controllers, inputs, frames, strict=True):
+            origins, axes, jacobians = frame
+            jac = developed_view_stack(jacobians, origins, axes, *c._stack, c._previous, True)[2]
+            gradient = objective_kernel(origins[points], jacobians[points], *arguments)[6]
+            prepared.append((q, jac, xdot, c.null_space_gain * gradient))
+
+        def fn(i):
+            q, jac, xdot, gradient = prepared[i]
+            solve(q, jac, xdot, gradient, first._locked, first.lower, first.upper, vmax, dt,
+                  first.damping_threshold, first.max_damping)  # fmt: skip
+
+    elif name == "frame_jacobians":
+        ids = [*first._frame_ids, *first._point_ids]
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        info["seam"] = f"library: pin.getFrameJacobian(LWA) of {len(ids)} frames (comparison)"
+
+        def fn(i):
+            data = controllers[i].data
+            for f in ids:
+                pin.getFrameJacobian(model, data, f, lwa)
 
     else:
         raise SystemExit(f"unknown part {name!r}")
@@ -531,7 +457,8 @@ def worker(name: str, budget: float, quick: bool) -> dict:
         stats = step_case(controller, inputs, dt, budget, quick, info)
         info["active_pairs"] = active_pairs(controller, inputs)
     elif name.startswith("part."):
-        stats = part_case(name[5:], controller, inputs, dt, budget, quick, info)
+        make = lambda: scenario.controller(robot)  # noqa: E731
+        stats = part_case(name[5:], make, inputs, dt, budget, quick, info)
     elif name == "baseline.matlab":
         stats = matlab_case(scenario, controller, inputs, budget, quick, info)
     elif name == "baseline.pink":

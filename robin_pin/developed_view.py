@@ -149,7 +149,8 @@ def frame_terms(
     x, y, oz = float(origin[0]), float(origin[1]), float(origin[2])
     heading = axis is not None
     zx, zy, s = (float(axis[0]), float(axis[1]), float(axis[2])) if heading else (0.0, 0.0, 0.0)
-    status, f, m = frame_kernel(x, y, oz, zx, zy, s, radius, heading, rows)
+    f, m = np.zeros(4), np.zeros((4, 6))
+    status = frame_kernel(x, y, oz, zx, zy, s, radius, heading, rows, f, m)
     if status == ON_AXIS:
         raise SingularityError(
             f"point {[x, y, oz]} lies on the pipe axis (rho = {math.hypot(x, y):.3g} m): its "
@@ -168,27 +169,26 @@ ON_AXIS, RADIAL_AXIS = 1, 2
 
 
 @njit(cache=True)
-def frame_kernel(x, y, oz, zx, zy, s, radius, heading, rows):  # pragma: no cover - compiled
+def frame_kernel(x, y, oz, zx, zy, s, radius, heading, rows, f, m):  # pragma: no cover
     """Compiled core of :func:`frame_terms` for origin (x, y, oz) and z axis (zx, zy, s):
-    status (0, :data:`ON_AXIS` or :data:`RADIAL_AXIS`), F (4,) and M (4, 6) (zeros where
-    not computed: the alpha parts without ``heading``, M without ``rows``)."""
-    f = np.zeros(4)
-    m = np.zeros((4, 6))
+    writes F into ``f`` (4,) and, with ``rows``, M into ``m`` (4, 6) (the alpha parts only
+    with ``heading``; the entries that are zero are not written: pass zeros) and returns the
+    status (0, :data:`ON_AXIS` or :data:`RADIAL_AXIS`)."""
     rho2 = x * x + y * y
     rho = math.sqrt(rho2)
     if rho < SINGULAR_TOLERANCE:
-        return ON_AXIS, f, m
+        return ON_AXIS
     f[0], f[1], f[2] = radius * math.atan2(y, x), oz, rho - radius
     if rows:
         m[0, 0], m[0, 1] = -radius * y / rho2, radius * x / rho2
         m[1, 2] = 1.0
         m[2, 0], m[2, 1] = x / rho, y / rho
     if not heading:
-        return 0, f, m
+        return 0
     c = (-y * zx + x * zy) / rho
     norm2 = s * s + c * c
     if norm2 < SINGULAR_TOLERANCE**2:
-        return RADIAL_AXIS, f, m
+        return RADIAL_AXIS
     f[3] = math.atan2(s, c)
     if rows:
         k = -s / norm2
@@ -198,7 +198,7 @@ def frame_kernel(x, y, oz, zx, zy, s, radius, heading, rows):  # pragma: no cove
         m[3, 3] = zy * v2 - s * v1  # (z x v): the row acting on omega
         m[3, 4] = s * v0 - zx * v2
         m[3, 5] = zx * v1 - zy * v0
-    return 0, f, m
+    return 0
 
 
 def developed_view(

@@ -221,7 +221,7 @@ class JogController:
             points = extremal_frames(model.nq) if model.existFrame("dh_4") else ()
         self.points = tuple(points)
         self._point_ids = [frame_id(model, name) for name in self.points]
-        self.objective_function = Objective(
+        self._objective = Objective(
             self.radius,
             obstacles,
             h_star,
@@ -259,8 +259,10 @@ class JogController:
         self._placements = [self.data.oMf[i] for i in self._frame_ids]
         read = self._frame_ids + self._point_ids
         self._read = [self.data.oMf[i] for i in read]
-        self._table = placement_table(self.data)  # None: read the placements one by one
-        self._rows = np.array(read if self._table is not None else range(len(read)), dtype=int)
+        live = placement_table(self.data)  # None: copy the placements one by one
+        self._copied = live is None
+        self._table = np.zeros((len(read), 12)) if self._copied else live
+        self._rows = np.array(range(len(read)) if self._copied else read, dtype=int)
         self._support = support_mask(model, read)
         self._point_slots = np.arange(len(self._frame_ids), len(read))
         self._stack = developed_view_arrays(self.tasks, self._frames)
@@ -295,7 +297,23 @@ class JogController:
         self._kept = (np.zeros(m), np.zeros(m), np.zeros(m, dtype=bool))
         work = (np.zeros((m, n)), np.zeros(n, bool), np.zeros(n, bool), np.zeros((m, m)))
         self._work = (*work, np.zeros(m), np.zeros(n))
+        self._static_step = self._static_correction = ()
+        if self._stack is not None:
+            # the arguments of the compiled kernels that stay the same objects from step to
+            # step (data.J and the placement table are views that follow each kinematics pass)
+            frames = (self._table, self._rows, *self._stack)
+            self._static_step = (
+                *self._kept, self.data.J, self._support, *frames, len(self._frame_ids),
+                *self._objective.kernel_arguments, self._joints, self._locked, *self._work,
+            )  # fmt: skip
+            self._static_correction = (*frames, self._joints)
         self.reset()
+
+    @property
+    def objective_function(self) -> Objective:
+        """w(q) of eq. (30) with this controller's points and obstacles (fixed at
+        construction: make a new controller for other obstacles)."""
+        return self._objective
 
     @property
     def lower(self) -> np.ndarray:
@@ -360,11 +378,12 @@ class JogController:
 
     def _placement_table(self) -> tuple[np.ndarray, np.ndarray]:
         """The placements (K, 12) [rotation column-major, translation] and the rows (F + P,)
-        of the task frames then the points in it: data.oMf in place when possible."""
-        if self._table is not None:
-            return self._table, self._rows
-        table = [np.concatenate([m.rotation.ravel(order="F"), m.translation]) for m in self._read]
-        return np.array(table), self._rows
+        of the task frames then the points in it: data.oMf read in place where Pinocchio's
+        layout allows (:func:`robin_pin.kinematics.placement_table`), else copied now."""
+        if self._copied:
+            for row, m in zip(self._table, self._read, strict=True):
+                row[:9], row[9:] = m.rotation.ravel(order="F"), m.translation
+        return self._table, self._rows
 
     def _measure(self, placements, previous) -> list[np.ndarray]:
         return [
@@ -517,14 +536,14 @@ class JogController:
 
     def _developed_view_kernel(self, q, xdot, dt, tracking, target):
         """:func:`_developed_view_step` with this controller's arrays."""
-        last = _NONE if self._last_q is None else self._last_q
-        gain = self.null_space_gain if self.optimize and self.points else 0.0
+        if self._copied:
+            self._placement_table()
         return _developed_view_step(
-            q, xdot, dt, last, tracking, target, self._reference is not None, *self._kept,
-            self.data.J, self._support, *self._placement_table(), *self._stack,
-            self.feedback_gain, self._point_slots, *self.objective_function.kernel_arguments,
-            gain, self.joint_limit_gain if self.optimize else 0.0, self._joints, self._locked,
-            self.damping_threshold, self.max_damping, *self._work,
+            q, xdot, dt, _NONE if self._last_q is None else self._last_q, tracking, target,
+            self._reference is not None, self.feedback_gain,
+            self.null_space_gain if self.optimize and self.points else 0.0,
+            self.joint_limit_gain if self.optimize else 0.0, self.damping_threshold,
+            self.max_damping, *self._static_step,
         )  # fmt: skip
 
     def _plan(self, q, xdot, dt, target):
@@ -596,11 +615,11 @@ class JogController:
                     self.lower, self.upper, self.velocity_limit, dt, solution.reach,
                 )  # fmt: skip
             else:
-                table, rows = self._placement_table()
+                if self._copied:
+                    self._placement_table()
                 status, q_next, qdot, again = _developed_view_correction(
-                    states, table, rows, *self._stack, q_next, *fixed, self._joints, dt,
-                    solution.reach,
-                )  # fmt: skip
+                    states, q_next, *fixed, dt, solution.reach, *self._static_correction
+                )
                 if status:
                     self._measure(self._placements, [None] * len(self.tasks))  # raises it
             if not again:
@@ -641,16 +660,16 @@ def _check_inputs(q, xdot, tolerance, last, joints, dt):  # pragma: no cover - c
 
 @njit(cache=True)
 def _developed_view_step(
-    q, xdot, dt, last, tracking, target, held, reference, previous, jogged,
-    joint_jacobians, support, table, rows, slots, kinds, radii, feedback_gain, point_slots,
-    radius, h_star, k2, centres, reach2, r2, span, weight, inlet, report_form,
-    gain, centring_gain, joints, locked, threshold, max_damping,
-    out_jac, out_limited, out_free, out_inverse, out_promised, out_qdot,
+    q, xdot, dt, last, tracking, target, held, feedback_gain, gain, centring_gain, threshold,
+    max_damping, reference, previous, jogged, joint_jacobians, support, table, rows, slots,
+    kinds, radii, first_point, radius, h_star, k2, centres, reach2, r2, span, weight, inlet,
+    report_form, joints, locked, out_jac, out_limited, out_free, out_inverse, out_promised,
+    out_qdot,
 ):  # fmt: skip  # pragma: no cover - compiled
     """:meth:`JogController._plan` for a stack of developed-view tasks (see
     :func:`robin_pin.tasks.developed_view_stack` for the task arrays), reading the frames
     from ``table`` (K, 12) (:func:`robin_pin.kinematics.placement_table`) at ``rows``: the
-    task frames, then the points.
+    task frames, then the points from ``first_point`` on.
 
     The kept arrays (dim,) ``reference``, ``previous`` (valid when ``held``; else this is
     a new start) and ``jogged`` are updated in place (the reference slid to the jogged
@@ -694,9 +713,9 @@ def _developed_view_step(
         return (_OVERFLOW, *failed)
     shrink = COMMAND_LIMIT / size if size > COMMAND_LIMIT else 1.0
     gradient = NO_GRADIENT
-    if gain > 0.0 and point_slots.size > 0:
+    if gain > 0.0 and first_point < rows.size:
         terms = objective_kernel(
-            origins[point_slots], jacobians[point_slots], radius, h_star, k2, centres,
+            origins[first_point:], jacobians[first_point:], radius, h_star, k2, centres,
             reach2, r2, span, weight, inlet, report_form,
         )  # fmt: skip
         if terms[1] < SINGULAR_TOLERANCE:  # a point on the pipe axis
@@ -723,22 +742,9 @@ def _developed_view_step(
 
 @njit(cache=True)
 def _developed_view_correction(
-    states,
-    table,
-    rows,
-    slots,
-    kinds,
-    radii,
-    q_next,
-    q,
-    jac,
-    free,
-    inverse,
-    promised,
+    states, q_next, q, jac, free, inverse, promised, dt, reach, table, rows, slots, kinds, radii,
     joints,
-    dt,
-    reach,
-):  # pragma: no cover - compiled
+):  # fmt: skip  # pragma: no cover - compiled
     """One :func:`robin_pin.solver.correction` of a developed-view stack: the residual is
     the ``promised`` task motion minus the motion from ``states`` to the coordinates now
     (the task frames read from ``table`` at ``rows``). Returns the developed-view status,

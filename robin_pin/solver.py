@@ -39,12 +39,14 @@ def symmetric_eigen(matrix):  # pragma: no cover - compiled
                     t = -t
                 c = 1.0 / math.sqrt(t * t + 1.0)
                 s = t * c
-                for k in range(m):  # d <- d G (columns p, r)
-                    dkp, dkr = d[k, p], d[k, r]
-                    d[k, p], d[k, r] = c * dkp - s * dkr, s * dkp + c * dkr
-                for k in range(m):  # d <- G^T d (rows p, r)
-                    dpk, drk = d[p, k], d[r, k]
-                    d[p, k], d[r, k] = c * dpk - s * drk, s * dpk + c * drk
+                d[p, p] -= t * apr  # the rotation G^T d G that zeroes d[p, r]
+                d[r, r] += t * apr
+                d[p, r] = d[r, p] = 0.0
+                for k in range(m):
+                    if k != p and k != r:
+                        dkp, dkr = d[k, p], d[k, r]
+                        d[k, p] = d[p, k] = c * dkp - s * dkr
+                        d[k, r] = d[r, k] = s * dkp + c * dkr
                 for k in range(m):
                     vkp, vkr = v[k, p], v[k, r]
                     v[k, p], v[k, r] = c * vkp - s * vkr, s * vkp + c * vkr

@@ -158,14 +158,20 @@ def developed_view_stack(
     rows_wanted = jacobians.shape[0] > 0
     state = np.empty(dim)
     jac = np.zeros((dim, n))
+    values, rows = np.zeros(4), np.zeros((4, 6))
+    done, done_radius, done_heading = -1, 0.0, False  # the frame in values and rows
     for k in range(dim):
         f, kind = slots[k], kinds[k]
-        o, a = origins[f], axes[f]
-        status, values, rows = frame_kernel(
-            o[0], o[1], o[2], a[0], a[1], a[2], radii[k], kind == 3, rows_wanted
-        )
-        if status:
-            return status, state, jac
+        heading = kind == 3
+        if f != done or radii[k] != done_radius or (heading and not done_heading):
+            o, a = origins[f], axes[f]
+            rows[:] = 0.0
+            status = frame_kernel(
+                o[0], o[1], o[2], a[0], a[1], a[2], radii[k], heading, rows_wanted, values, rows
+            )
+            if status:
+                return status, state, jac
+            done, done_radius, done_heading = f, radii[k], heading
         value = values[kind]
         if kind == 0 and unwrap:
             period = 2.0 * math.pi * radii[k]
