@@ -456,7 +456,8 @@ class JogController:
         """
         q = as_vector(q, self.model.nq, "q")
         xdot = as_vector(xdot, self.dim, "xdot")
-        dt = real("dt", dt, positive=True)
+        if not (type(dt) is float and 0.0 < dt < math.inf):  # the common case, checked fast
+            dt = real("dt", dt, positive=True)
         plan = self._plan if self._stack is None else self._plan_developed_view
         q, states, x, error, jac, solution, shrink = plan(q, xdot, dt, target)
         degenerate = any(task.degenerate for task in self._degenerable)
@@ -662,9 +663,8 @@ def _check_inputs(q, xdot, tolerance, last, joints, dt):  # pragma: no cover - c
 def _developed_view_step(
     q, xdot, dt, last, tracking, target, held, feedback_gain, gain, centring_gain, threshold,
     max_damping, reference, previous, jogged, joint_jacobians, support, table, rows, slots,
-    kinds, radii, first_point, radius, h_star, k2, centres, reach2, r2, span, weight, inlet,
-    report_form, joints, locked, out_jac, out_limited, out_free, out_inverse, out_promised,
-    out_qdot,
+    kinds, radii, first_point, radius, h_star, k2, obstacles, weight, report_form, joints,
+    locked, out_jac, out_limited, out_free, out_inverse, out_promised, out_qdot,
 ):  # fmt: skip  # pragma: no cover - compiled
     """:meth:`JogController._plan` for a stack of developed-view tasks (see
     :func:`robin_pin.tasks.developed_view_stack` for the task arrays), reading the frames
@@ -715,8 +715,8 @@ def _developed_view_step(
     gradient = NO_GRADIENT
     if gain > 0.0 and first_point < rows.size:
         terms = objective_kernel(
-            origins[first_point:], jacobians[first_point:], radius, h_star, k2, centres,
-            reach2, r2, span, weight, inlet, report_form,
+            origins[first_point:], jacobians[first_point:], radius, h_star, k2, obstacles,
+            weight, report_form,
         )  # fmt: skip
         if terms[1] < SINGULAR_TOLERANCE:  # a point on the pipe axis
             return (_POINT_ON_AXIS, *failed)

@@ -164,16 +164,15 @@ class Objective:
         self._weight = weights * np.concatenate([self.obstacle_weights, self.obstacle_weights[:-1]])
         #: The arguments of :func:`objective_kernel` after the points and their Jacobians,
         #: for compiled callers such as the JOG step.
+        # one row per obstacle: centre l, z, (r + margin)^2, r^2, their difference, inlet
+        table = [self._centres.T, self._reach2, self._r2, self._span, self._inlet]
+        self._table = np.vstack(table).T.reshape(-1, 6).copy()
         self.kernel_arguments = (
             self.radius,
             self.h_star,
             self.height_weights,
-            self._centres,
-            self._reach2,
-            self._r2,
-            self._span,
+            self._table,
             self._weight,
-            self._inlet,
             self.margin == 0.0,
         )
 
@@ -233,7 +232,7 @@ _NO_JACOBIAN = np.zeros((0, 3, 0))
 
 @njit(cache=True)
 def objective_kernel(
-    origins, jac, radius, h_star, k2, centres, reach2, r2, span, weight, inlet, report_form
+    origins, jac, radius, h_star, k2, obstacles, weight, report_form
 ):  # pragma: no cover - compiled
     """The points' (l, z, h) (P, 3), their smallest distance from the pipe axis [m], w1,
     w2, w3, the squared distances and dw/dq (eq. 23-30) in one pass over the P ``origins``
@@ -256,7 +255,7 @@ def objective_kernel(
         dh = h_star - points[i, 2]
         dw[i, 2] = k2[i] * dh
         w2 -= 0.5 * k2[i] * dh * dh
-    m = centres.shape[0]
+    m = obstacles.shape[0]
     period = 2.0 * math.pi * radius
     half = 0.5 * period
     w1, w3 = np.zeros(m), np.zeros(m)
@@ -264,8 +263,8 @@ def objective_kernel(
     for j in range(m):
         for i in range(2 * count - 1):
             a = i if i < count else i - count  # the point, or the first point of the link
-            al = (points[a, 0] - centres[j, 0] + half) % period - half  # short way round
-            az = points[a, 1] - centres[j, 1]
+            al = (points[a, 0] - obstacles[j, 0] + half) % period - half  # short way round
+            az = points[a, 1] - obstacles[j, 1]
             k = 0.0
             sl = sz = 0.0
             if i >= count:  # link a -> a + 1, its end written next to its start
@@ -274,7 +273,7 @@ def objective_kernel(
                 seg2 = sl * sl + sz * sz
                 if seg2 > 0.0:
                     k = -(al * sl + az * sz) / seg2
-            if inlet[j]:  # exact envelope: the minimiser of s^2 on the link, interior only
+            if obstacles[j, 5] != 0.0:  # an inlet: the minimiser of s^2 on a link, interior only
                 if i >= count:
                     k = _inlet_segment_minimum(al, az, sl, sz, radius, period)
                 kc = k
@@ -286,13 +285,13 @@ def objective_kernel(
                 dd = cl * cl + cz * cz  # and (cl, cz) = grad(d^2) / 2
                 inside = 0.0 <= k <= 1.0
             d2[j, i] = dd
-            if dd >= reach2[j] or not inside:
+            if dd >= obstacles[j, 2] or not inside:
                 continue
             if report_form:
-                f, fp = dd - r2[j], 1.0
+                f, fp = dd - obstacles[j, 3], 1.0
             else:
-                gap = reach2[j] - dd
-                f, fp = -gap * gap / span[j], 2.0 * gap / span[j]
+                gap = obstacles[j, 2] - dd
+                f, fp = -gap * gap / obstacles[j, 4], 2.0 * gap / obstacles[j, 4]
             c = weight[j, i] * fp
             if i < count:
                 w1[j] += 0.5 * weight[j, i] * f
