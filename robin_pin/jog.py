@@ -11,6 +11,15 @@ joints that would cross a position limit stopped at it and the rest re-solved, a
 joint velocity limits, the null-space part scaled down first and the task part (direction
 kept) only when it alone is too fast. Newton corrections at the next configuration make the
 task move as commanded to third order in the step.
+
+How a step runs (issue 5): one Pinocchio pass (``computeJointJacobians`` +
+``updateFramePlacements``), then, for stacks of :class:`DevelopedViewTask` (the default and
+the conventional controller), one compiled kernel (:func:`_developed_view_step`) that reads
+``data.J`` and ``data.oMf`` in place and does the rest: input checks, developed view and its
+Jacobian, objective gradient, damped solve with the limits (:mod:`robin_pin.solver`); each
+Newton correction is a forward-kinematics pass and another kernel. Other tasks (e.g.
+:class:`MovingFrameTask`) take the Python path (``task.evaluate`` ...) into the same solver.
+Both paths give the same steps (to 1e-12 for the 13-DoF JOG: ``tests/test_compiled.py``).
 """
 
 from __future__ import annotations
@@ -290,6 +299,7 @@ class JogController:
         )
         self._joints.flags.writeable = False
         self._degenerable = tuple(t for t in self.tasks if hasattr(t, "degenerate"))
+        self._q_shape, self._x_shape = (model.nq,), (self.dim,)
         m, n = self.dim, model.nv
         # what the compiled step keeps between steps (the held reference, the last state and
         # the jogged coordinates) and writes in place for the step and its corrector (the
@@ -454,8 +464,10 @@ class JogController:
         tasks the coordinates x_d), every coordinate is fed back to it instead: path
         following, qdot = J^+ (xdot_d + K (x_d - x)) + N dw/dq.
         """
-        q = as_vector(q, self.model.nq, "q")
-        xdot = as_vector(xdot, self.dim, "xdot")
+        if not (type(q) is np.ndarray and q.dtype is _FLOAT and q.shape == self._q_shape):
+            q = as_vector(q, self.model.nq, "q")
+        if not (type(xdot) is np.ndarray and xdot.dtype is _FLOAT and xdot.shape == self._x_shape):
+            xdot = as_vector(xdot, self.dim, "xdot")
         if not (type(dt) is float and 0.0 < dt < math.inf):  # the common case, checked fast
             dt = real("dt", dt, positive=True)
         plan = self._plan if self._stack is None else self._plan_developed_view
@@ -511,21 +523,18 @@ class JogController:
         same arithmetic, input checks included); the states are the kept array (dim,)."""
         tracking = target is not None
         target = check_vector(target, self.dim, "target") if tracking else _NONE
-        self._kinematics(q)  # the kernel asks for q clipped to the limits when it is not
-        result = self._developed_view_kernel(q, xdot, dt, tracking, target)
-        if result[0] == _CLIPPED:
+        pin.computeJointJacobians(self.model, self.data, q)  # as _kinematics, inline
+        pin.updateFramePlacements(self.model, self.data)
+        status, x, error, q_next, *scalars = self._developed_view_kernel(
+            q, xdot, dt, tracking, target
+        )
+        if status == _CLIPPED:  # the kernel asks for q clipped to the limits first
             q = self._checked(q, xdot, dt)
             self._kinematics(q)
             result = self._developed_view_kernel(q, xdot, dt, tracking, target)
-        status, x, error, q_next, *scalars = result
-        if status == _BAD_INPUT:
-            self._checked(q, xdot, dt)  # raises
-        if status == _OVERFLOW:
-            raise ConfigurationError(f"xdot = {xdot.tolist()} is too large (the command overflows)")
-        if status == _POINT_ON_AXIS:
-            point_coordinates(self._point_data()[0], self.radius)  # raises, naming the point
+            status, x, error, q_next, *scalars = result
         if status:
-            self._evaluate([None] * len(self.tasks))  # raises the SingularityError
+            self._raise(status, q, xdot, dt)
         self._reference, self._previous = self._kept[:2]
         jac, limited, free, inverse, promised, qdot = self._work
         sigma_min, damping, scale, beta, reach, movable, any_limited, shrink = scalars
@@ -534,6 +543,18 @@ class JogController:
             reach, movable, any_limited, shrink,
         )  # fmt: skip
         return q, self._previous, x, error, jac, solution, shrink
+
+    def _raise(self, status: int, q: np.ndarray, xdot: np.ndarray, dt: float) -> None:
+        """The error of a failed compiled step, naming the bad value."""
+        if status == _BAD_INPUT:
+            self._checked(q, xdot, dt)
+        elif status == _OVERFLOW:
+            raise ConfigurationError(f"xdot = {xdot.tolist()} is too large (the command overflows)")
+        elif status == _POINT_ON_AXIS:
+            point_coordinates(self._point_data()[0], self.radius)  # names the point
+        else:
+            self._evaluate([None] * len(self.tasks))  # the SingularityError of a task frame
+        raise AssertionError(f"status {status} of the compiled step raised nothing")
 
     def _developed_view_kernel(self, q, xdot, dt, tracking, target):
         """:func:`_developed_view_step` with this controller's arrays."""
@@ -630,6 +651,7 @@ class JogController:
 
 #: Reference / previous / last-configuration argument of the compiled kernels: "none".
 _NONE = np.zeros(0)
+_FLOAT = np.dtype(np.float64)
 #: Status codes of the compiled step beyond those of the developed view (1, 2).
 _OVERFLOW, _POINT_ON_AXIS, _BAD_INPUT, _CLIPPED = 3, 4, 5, 6
 #: Rows of JogController._joints: position limits, velocity limits with and without the

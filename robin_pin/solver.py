@@ -56,7 +56,10 @@ def symmetric_eigen(matrix):  # pragma: no cover - compiled
     for k in range(m):
         values[k] = d[k, k]
     order = np.argsort(values)
-    return values[order], v[:, order]
+    vectors = np.empty((m, m))
+    for k in range(m):
+        vectors[:, k] = v[:, order[k]]
+    return values[order], vectors
 
 
 @njit(cache=True)
@@ -89,8 +92,9 @@ def damped_solve(
     damping = 0.0
     if sigma_min < threshold:
         damping = max_damping * math.sqrt(1.0 - (sigma_min / threshold) ** 2)
-    shifted = values + damping * damping
+    shifted = values  # + lambda^2, in place
     for k in range(m):  # exactly singular and no damping allowed: drop that direction
+        shifted[k] += damping * damping
         if shifted[k] <= 0.0:
             shifted[k] = np.inf
     inverse = np.zeros((m, m))
@@ -125,10 +129,9 @@ def damped_solve(
         elif projected[col] < 0.0:
             beta = min(beta, (vmax[col] + task[col]) / -projected[col])
     beta = max(beta, 0.0)
-    qdot = task.copy()
-    for col in columns:
-        qdot[col] += beta * projected[col]
-    return qdot, inverse, sigma_min, damping, scale, beta
+    for col in columns:  # task + beta null = qdot
+        task[col] += beta * projected[col]
+    return task, inverse, sigma_min, damping, scale, beta
 
 
 @njit(cache=True)
@@ -162,16 +165,17 @@ def solve(
     of the last solve (n,) bool, its (J J^T + lambda^2 I)^-1, sigma_min, lambda, s, beta,
     the task motion J qdot dt (m,) the linear model promises, max |qdot| dt [rad], whether
     a joint is free (movable) and whether one is limited."""
-    n = q.size
+    m, n = jac.shape
     fixed = locked.copy()
     limited = np.zeros(n, dtype=np.bool_)
     qdot = np.zeros(n)
     free = ~fixed
-    inverse = np.zeros((jac.shape[0], jac.shape[0]))
+    inverse = np.zeros((m, m))
     sigma_min = damping = beta = 0.0
     scale = 1.0
-    for _ in range(n + 1):
-        free = ~fixed
+    for attempt in range(n + 1):
+        if attempt:
+            free = ~fixed
         qdot, inverse, sigma_min, damping, scale, beta = damped_solve(
             jac, free, qdot, command, gradient, vmax, threshold, max_damping
         )
@@ -183,14 +187,17 @@ def solve(
                 fixed[i] = limited[i] = crossed = True
         if not crossed:
             break
-    q_next = np.minimum(np.maximum(q + qdot * dt, lower), upper)
-    dq = qdot * dt
-    promised = np.zeros(jac.shape[0])
+    q_next = np.empty(n)
+    promised = np.zeros(m)
+    reach, movable, any_limited = 0.0, False, False
     for col in range(n):
-        for a in range(jac.shape[0]):
-            promised[a] += jac[a, col] * dq[col]
-    reach = np.abs(dq).max()
-    movable, any_limited = free.any(), limited.any()
+        dq = qdot[col] * dt
+        q_next[col] = min(max(q[col] + dq, lower[col]), upper[col])
+        for a in range(m):
+            promised[a] += jac[a, col] * dq
+        reach = max(reach, abs(dq))
+        movable |= free[col]
+        any_limited |= limited[col]
     solved = (qdot, q_next, limited, free, inverse, sigma_min, damping, scale, beta, promised)
     return (*solved, reach, movable, any_limited)
 
