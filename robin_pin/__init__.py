@@ -11,8 +11,11 @@ from robin_pin.exceptions import (
     SingularityError,
 )
 from robin_pin.jog import JogController, JogStep, alternative_controller, conventional_controller
+from robin_pin.kernel_cache import drop_stale_kernels
 from robin_pin.objective import CircularObstacle, InletObstacle, Objective
 from robin_pin.scenario import Scenario, load_scenario
+
+drop_stale_kernels()  # numba loads a cached kernel at its first call, not at import
 
 __all__ = [
     "PARAMETERS",

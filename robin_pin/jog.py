@@ -472,7 +472,7 @@ class JogController:
             dt = real("dt", dt, positive=True)
         plan = self._plan if self._stack is None else self._plan_developed_view
         q, states, x, error, jac, solution, shrink = plan(q, xdot, dt, target)
-        degenerate = any(task.degenerate for task in self._degenerable)
+        degenerate = bool(self._degenerable) and any(t.degenerate for t in self._degenerable)
         if self.corrector and solution.movable:  # else every joint is stopped or locked
             q_next, qdot = self._correct(q, jac, states, solution, dt)
         else:
