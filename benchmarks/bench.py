@@ -25,7 +25,8 @@ Cases (``--list``):
   alone from Python (so each pays a call, ~0.3-0.5 us, that the plan pays once): the
   developed view (``lwa_jacobians`` + ``developed_view_stack``, eq. 19-21), the objective
   gradient (``objective_kernel``, eq. 23-30), the solve (``solver.solve``), and for
-  comparison the six ``pin.getFrameJacobian`` calls a plain controller would make.
+  comparison the six ``pin.getFrameJacobian`` calls (task frame and points) that the
+  uncompiled step made.
   ``other`` = step - the sum (argument checks, JogStep): an upper bound, since a part timed
   alone runs on warm caches, faster than inside the step;
 - ``baseline.matlab``: the report's method in plain numpy (``matlab_style.py``);
@@ -226,7 +227,7 @@ def part_case(name, make_controller, inputs, dt, budget, quick, info):
     import numpy as np
     import pinocchio as pin
 
-    from robin_pin.jog import VELOCITY_HEADROOM, _origins_and_axes
+    from robin_pin.jog import _HALF_RANGE2, _MIDDLE, VELOCITY_HEADROOM, _origins_and_axes
     from robin_pin.kinematics import lwa_jacobians
     from robin_pin.objective import objective_kernel
     from robin_pin.solver import solve
@@ -237,6 +238,7 @@ def part_case(name, make_controller, inputs, dt, budget, quick, info):
     if getattr(first, "_stack", None) is None:
         return {"skipped": "the parts follow the compiled developed-view step"}
     model = first.model
+    first_point = len(first._frame_ids)  # the points follow the task frames
     info["in_step"] = name in IN_STEP
     frames = []  # (origins, axes, frame Jacobians) at each input
     for c, (q, xdot) in zip(controllers, inputs, strict=True):
@@ -283,28 +285,31 @@ def part_case(name, make_controller, inputs, dt, budget, quick, info):
 
     elif name == "objective_gradient":
         info["seam"] = "objective_kernel (eq. 23-30; inside the plan)"
-        points = first._point_slots
         arguments = first.objective_function.kernel_arguments
+        points = [(o[first_point:], j[first_point:]) for o, _, j in frames]  # the plan's slices
 
         def fn(i):
-            origins, _, jacobians = frames[i]
-            objective_kernel(origins[points], jacobians[points], *arguments)
+            objective_kernel(*points[i], *arguments)
 
     elif name == "solve":
         info["seam"] = "solver.solve (damped inverse, null space, limits; inside the plan)"
-        points = first._point_slots
         arguments = first.objective_function.kernel_arguments
         vmax = first.velocity_limit * VELOCITY_HEADROOM
-        prepared = []
-        for c, (q, xdot), frame in zip(controllers, inputs, frames, strict=True):
-            origins, axes, jacobians = frame
-            jac = developed_view_stack(jacobians, origins, axes, *c._stack, c._previous, True)[2]
-            gradient = objective_kernel(origins[points], jacobians[points], *arguments)[6]
-            prepared.append((q, jac, xdot, c.null_space_gain * gradient))
+        prepared = []  # the plan's own command K e + xdot and gradient k0 dw/dq
+        for c, (q, xdot), (origins, _, jacobians) in zip(controllers, inputs, frames, strict=True):
+            c._last_q = q.copy()
+            _, _, _, error, jac, _, shrink = c._plan_developed_view(q, xdot, dt, None)
+            terms = objective_kernel(origins[first_point:], jacobians[first_point:], *arguments)
+            command = (xdot + c.feedback_gain * error) * shrink
+            gradient = c.null_space_gain * terms[6]
+            if c.joint_limit_gain > 0.0:  # the joint-centring term, as the plan adds it
+                middle, half_range2 = c._joints[_MIDDLE], c._joints[_HALF_RANGE2]
+                gradient = gradient - c.joint_limit_gain * (q - middle) / half_range2
+            prepared.append((q, jac.copy(), command, gradient))
 
         def fn(i):
-            q, jac, xdot, gradient = prepared[i]
-            solve(q, jac, xdot, gradient, first._locked, first.lower, first.upper, vmax, dt,
+            q, jac, command, gradient = prepared[i]
+            solve(q, jac, command, gradient, first._locked, first.lower, first.upper, vmax, dt,
                   first.damping_threshold, first.max_damping)  # fmt: skip
 
     elif name == "frame_jacobians":

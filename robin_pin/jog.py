@@ -148,6 +148,31 @@ class JogStep(NamedTuple):
         return bool(self.limited_joints)
 
 
+class _Real:
+    """A float setting of the controller, checked whenever it is set (see :func:`real`)."""
+
+    def __init__(self, **bounds: bool) -> None:
+        self.bounds = bounds
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name, self.slot = name, "_" + name
+
+    def __get__(self, controller: object, owner: type | None = None) -> float:
+        return getattr(controller, self.slot)
+
+    def __set__(self, controller: object, value: object) -> None:
+        setattr(controller, self.slot, real(self.name, value, **self.bounds))
+
+
+class _Switch(_Real):
+    """A bool setting of the controller, checked whenever it is set."""
+
+    def __set__(self, controller: object, value: object) -> None:
+        if not isinstance(value, bool | np.bool_):
+            raise ParameterError(f"{self.name} must be True or False, got {value!r}")
+        setattr(controller, self.slot, bool(value))
+
+
 class JogController:
     """Developed-view JOG of ``frame`` with null-space optimisation of w(q) (eq. 11, 30).
 
@@ -169,6 +194,15 @@ class JogController:
     report; useful for long paths that would park a joint on its limit); ``guard`` checks
     each planned step and may slow or halt it (:class:`Guard`).
     """
+
+    # the settings a user may change between steps, checked as in the constructor
+    null_space_gain = _Real(non_negative=True)
+    feedback_gain = _Real(non_negative=True)
+    damping_threshold = _Real(positive=True)
+    max_damping = _Real(non_negative=True)
+    joint_limit_gain = _Real(non_negative=True)
+    optimize = _Switch()
+    corrector = _Switch()
 
     def __init__(
         self,
@@ -213,9 +247,6 @@ class JogController:
         for name, names in (("points", points), ("locked_joints", locked_joints)):
             if isinstance(names, str):
                 raise ParameterError(f"{name} must be a sequence of names, got {names!r}")
-        for name, switch in (("optimize", optimize), ("corrector", corrector)):
-            if not isinstance(switch, bool | np.bool_):
-                raise ParameterError(f"{name} must be True or False, got {switch!r}")
         self.tasks: tuple[Task, ...] = tuple(
             tasks if tasks is not None else [DevelopedViewTask(frame, self.radius)]
         )
@@ -239,13 +270,10 @@ class JogController:
             obstacle_weights=obstacle_weights,
             margin=margin,
         )
-        self.null_space_gain = real("null_space_gain", null_space_gain, non_negative=True)
-        self.feedback_gain = real("feedback_gain", feedback_gain, non_negative=True)
-        self.damping_threshold = real("damping_threshold", damping_threshold, positive=True)
-        self.max_damping = real("max_damping", max_damping, non_negative=True)
-        self.optimize = bool(optimize)
-        self.corrector = bool(corrector)
-        self.joint_limit_gain = real("joint_limit_gain", joint_limit_gain, non_negative=True)
+        self.optimize, self.corrector = optimize, corrector
+        self.null_space_gain, self.feedback_gain = null_space_gain, feedback_gain
+        self.damping_threshold, self.max_damping = damping_threshold, max_damping
+        self.joint_limit_gain = joint_limit_gain
         if guard is not None and not callable(getattr(guard, "check", None)):
             raise ParameterError(f"guard must have a check(q, q_next) method, got {guard!r}")
         self.guard = guard
@@ -464,10 +492,15 @@ class JogController:
         tasks the coordinates x_d), every coordinate is fed back to it instead: path
         following, qdot = J^+ (xdot_d + K (x_d - x)) + N dw/dq.
         """
-        if not (type(q) is np.ndarray and q.dtype is _FLOAT and q.shape == self._q_shape):
-            q = as_vector(q, self.model.nq, "q")
-        if not (type(xdot) is np.ndarray and xdot.dtype is _FLOAT and xdot.shape == self._x_shape):
-            xdot = as_vector(xdot, self.dim, "xdot")
+        if not (type(q) is np.ndarray and q.dtype is _FLOAT and q.shape == self._q_shape) or (
+            not q.flags.carray
+        ):
+            q = _kernel_vector(q, self.model.nq, "q")
+        if (
+            not (type(xdot) is np.ndarray and xdot.dtype is _FLOAT and xdot.shape == self._x_shape)
+            or not xdot.flags.carray
+        ):
+            xdot = _kernel_vector(xdot, self.dim, "xdot")
         if not (type(dt) is float and 0.0 < dt < math.inf):  # the common case, checked fast
             dt = real("dt", dt, positive=True)
         plan = self._plan if self._stack is None else self._plan_developed_view
@@ -522,7 +555,7 @@ class JogController:
         """:meth:`_plan` for a stack of developed-view tasks, compiled in one kernel (the
         same arithmetic, input checks included); the states are the kept array (dim,)."""
         tracking = target is not None
-        target = check_vector(target, self.dim, "target") if tracking else _NONE
+        target = check_vector(target, self.dim, "target").copy() if tracking else _NONE
         pin.computeJointJacobians(self.model, self.data, q)  # as _kinematics, inline
         pin.updateFramePlacements(self.model, self.data)
         status, x, error, q_next, *scalars = self._developed_view_kernel(
@@ -534,7 +567,7 @@ class JogController:
             result = self._developed_view_kernel(q, xdot, dt, tracking, target)
             status, x, error, q_next, *scalars = result
         if status:
-            self._raise(status, q, xdot, dt)
+            self._raise(status, q, xdot, dt, error)
         self._reference, self._previous = self._kept[:2]
         jac, limited, free, inverse, promised, qdot = self._work
         sigma_min, damping, scale, beta, reach, movable, any_limited, shrink = scalars
@@ -544,12 +577,12 @@ class JogController:
         )  # fmt: skip
         return q, self._previous, x, error, jac, solution, shrink
 
-    def _raise(self, status: int, q: np.ndarray, xdot: np.ndarray, dt: float) -> None:
+    def _raise(self, status: int, q: np.ndarray, xdot: np.ndarray, dt: float, error) -> None:
         """The error of a failed compiled step, naming the bad value."""
         if status == _BAD_INPUT:
             self._checked(q, xdot, dt)
         elif status == _OVERFLOW:
-            raise ConfigurationError(f"xdot = {xdot.tolist()} is too large (the command overflows)")
+            _overflow(xdot, error)
         elif status == _POINT_ON_AXIS:
             point_coordinates(self._point_data()[0], self.radius)  # names the point
         else:
@@ -560,12 +593,13 @@ class JogController:
         """:func:`_developed_view_step` with this controller's arrays."""
         if self._copied:
             self._placement_table()
+        optimize = self._optimize
         return _developed_view_step(
             q, xdot, dt, _NONE if self._last_q is None else self._last_q, tracking, target,
-            self._reference is not None, self.feedback_gain,
-            self.null_space_gain if self.optimize and self.points else 0.0,
-            self.joint_limit_gain if self.optimize else 0.0, self.damping_threshold,
-            self.max_damping, *self._static_step,
+            self._reference is not None, self._feedback_gain,
+            self._null_space_gain if optimize and self.points else 0.0,
+            self._joint_limit_gain if optimize else 0.0, self._damping_threshold,
+            self._max_damping, *self._static_step,
         )  # fmt: skip
 
     def _plan(self, q, xdot, dt, target):
@@ -578,23 +612,28 @@ class JogController:
         states, jac = self._evaluate(previous)
         if target is not None:
             sizes = np.cumsum([state.size for state in states])
-            target = check_vector(target, int(sizes[-1]), "target")
-            self._reference = np.split(target, sizes[:-1])
+            target = check_vector(target, int(sizes[-1]), "target").copy()
+            references = np.split(target, sizes[:-1])
         elif self._reference is None:
-            self._reference = [state.copy() for state in states]
-        # a coordinate released now is held where this step finds it (after its last jog)
-        jogged = self._split((xdot != 0.0) | self._jogged)
-        self._jogged = xdot != 0.0
-        errors = []
-        for i, task in enumerate(self.tasks):
-            if target is None:
-                self._reference[i] = task.slide(self._reference[i], states[i], jogged[i])
-            errors.append(task.error(self._reference[i], states[i]))
+            references = [state.copy() for state in states]
+        else:  # a coordinate released now is held where this step finds it (after its jog)
+            jogged = self._split((xdot != 0.0) | self._jogged)
+            references = [
+                task.slide(reference, state, mask)
+                for task, reference, state, mask in zip(
+                    self.tasks, self._reference, states, jogged, strict=True
+                )
+            ]
+        errors = [
+            task.error(r, x) for task, r, x in zip(self.tasks, references, states, strict=True)
+        ]
         error = errors[0] if len(errors) == 1 else np.concatenate(errors)
-        command = xdot + self.feedback_gain * error
+        with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+            command = xdot + self.feedback_gain * error
         size = float(np.abs(command).max())
         if not math.isfinite(size):
-            raise ConfigurationError(f"xdot = {xdot.tolist()} is too large (the command overflows)")
+            _overflow(xdot, error)
+        self._reference, self._jogged = references, xdot != 0.0
         shrink = COMMAND_LIMIT / size if size > COMMAND_LIMIT else 1.0
         gradient = NO_GRADIENT
         if self.optimize and self.points and self.null_space_gain > 0.0:
@@ -644,9 +683,25 @@ class JogController:
                 )
                 if status:
                     self._measure(self._placements, [None] * len(self.tasks))  # raises it
+                    raise AssertionError(f"status {status} of the correction raised nothing")
             if not again:
                 break
         return q_next, (q_next - q) / dt if qdot is None else qdot
+
+
+def _overflow(xdot: np.ndarray, error: np.ndarray) -> None:
+    """The error of a command xdot + K e that overflows."""
+    raise ConfigurationError(
+        f"the command xdot + K e overflows: xdot = {xdot.tolist()}, e = {error.tolist()} (the "
+        "held or target coordinates minus the state: a target far off?)"
+    )
+
+
+def _kernel_vector(values: object, size: int, name: str) -> np.ndarray:
+    """``values`` as a C-contiguous, writeable float array (size,), copied when it is not
+    (numba would compile the kernels anew for read-only or strided arrays)."""
+    array = as_vector(values, size, name)
+    return array if array.flags.carray else array.copy()
 
 
 #: Reference / previous / last-configuration argument of the compiled kernels: "none".
@@ -732,7 +787,7 @@ def _developed_view_step(
     command = xdot + feedback_gain * error
     size = np.abs(command).max()
     if not math.isfinite(size):
-        return (_OVERFLOW, *failed)
+        return (_OVERFLOW, state, error, *failed[2:])
     shrink = COMMAND_LIMIT / size if size > COMMAND_LIMIT else 1.0
     gradient = NO_GRADIENT
     if gain > 0.0 and first_point < rows.size:

@@ -6,6 +6,7 @@ of ``solver.py``, the kernel in ``jog.py`` that calls it would run the old code.
 cache files next to the sources are dropped whenever any source of the package differs from
 the one they were compiled from. This matters only for a checkout being edited (an
 installed package never changes); it runs once at import and costs about a millisecond.
+Caches elsewhere (``NUMBA_CACHE_DIR``) are not touched: clear them after editing a kernel.
 """
 
 from __future__ import annotations

@@ -305,13 +305,15 @@ def objective_kernel(
                 dw[a + 1, 1] += c * kc * cz
     n = jac.shape[2]
     grad = np.zeros(n)
+    rho_min = rho.min() if count else math.inf
+    if rho_min < SINGULAR_TOLERANCE:  # a point on the pipe axis: no gradient (the caller raises)
+        n = 0
     for i in range(count if n > 0 else 0):  # chain rule through d(l, z, h)/dO (eq. 29)
         x, y = origins[i, 0], origins[i, 1]
         gl, gh = dw[i, 0] * radius / (rho[i] * rho[i]), dw[i, 2] / rho[i]
         cx, cy, cz = x * gh - y * gl, y * gh + x * gl, dw[i, 1]
         for col in range(n):
             grad[col] += cx * jac[i, 0, col] + cy * jac[i, 1, col] + cz * jac[i, 2, col]
-    rho_min = rho.min() if count else math.inf
     return points, rho_min, w1, w2, w3, d2, grad
 
 

@@ -16,7 +16,7 @@ import pinocchio as pin
 from numba import njit
 
 from robin_pin.developed_view import COORDINATES, check_radius, frame_kernel, frame_terms
-from robin_pin.exceptions import ParameterError
+from robin_pin.exceptions import ParameterError, SingularityError
 from robin_pin.kinematics import cross
 
 
@@ -93,7 +93,10 @@ class DevelopedViewTask:
 
     def _terms(self, m: pin.SE3, previous: np.ndarray | None, with_rows: bool):
         axis = m.rotation[:, 2] if self._heading else None
-        state, rows = frame_terms(m.translation, axis, self.radius, with_rows)
+        try:
+            state, rows = frame_terms(m.translation, axis, self.radius, with_rows)
+        except SingularityError as error:
+            raise SingularityError(f"task frame {self.frames[0]!r}: {error}") from None
         if not self._in_order:
             state = state[self._rows]
             rows = rows[self._rows] if with_rows else None

@@ -277,3 +277,77 @@ def test_cached_kernels_are_dropped_when_any_source_changes(tmp_path, monkeypatc
     (tmp_path / "solver.py").write_text("x = 2\n")  # a callee edited in another file
     assert kernel_cache.drop_stale_kernels()
     assert not list(cache.glob("*.nb?"))
+
+
+def test_an_extremal_point_on_the_pipe_axis_is_a_singularity_error(full_robot):
+    # dh_1 (the rail's frame) lies on the pipe axis at every configuration
+    controller = JogController(full_robot, RADIUS, points=("dh_4", "dh_1", "ee"))
+    with pytest.raises(robin_pin.SingularityError, match="pipe axis"):
+        controller.step(full_robot.q0, np.zeros(4), 0.01)
+    with pytest.raises(robin_pin.SingularityError, match="pipe axis"):
+        controller.objective_gradient(full_robot.q0)
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
+def test_read_only_and_strided_inputs_give_the_steps_of_plain_arrays(full_robot, rng, compiled):
+    def make():
+        tasks = None if compiled else [Delegating(DevelopedViewTask("ee", RADIUS))]
+        return JogController(full_robot, RADIUS, tasks=tasks)
+
+    q = random_configuration(full_robot, rng, 0.3)
+    xdot = np.array([0.01, -0.02, 0.0, 0.1])
+    plain, odd = make(), make()
+    frozen_q = q.copy()
+    frozen_q.flags.writeable = False
+    column = np.zeros((4, 2))
+    column[:, 0] = xdot  # a strided view
+    a = plain.step(q, xdot, 0.01)
+    b = odd.step(frozen_q, column[:, 0], 0.01)
+    target = a.x + 0.001
+    frozen_target = target.copy()
+    frozen_target.flags.writeable = False
+    a, b = plain.step(a.q, xdot, 0.01, target=target), odd.step(b.q, xdot, 0.01, frozen_target)
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    np.testing.assert_array_equal(column[:, 0], xdot)  # the caller's arrays are not touched
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
+def test_the_held_target_is_the_controllers_copy(full_robot, rng, compiled):
+    tasks = None if compiled else [Delegating(DevelopedViewTask("ee", RADIUS))]
+    controller = JogController(full_robot, RADIUS, tasks=tasks)
+    q, still = random_configuration(full_robot, rng, 0.3), np.zeros(4)
+    step = controller.step(q, still, 0.01)
+    target = step.x + np.array([0.0, 0.01, 0.0, 0.0])
+    step = controller.step(step.q, still, 0.01, target=target)
+    held = step.x + step.error  # the target the controller holds
+    target += 0.5  # the caller reuses its buffer
+    step = controller.step(step.q, still, 0.01)
+    np.testing.assert_allclose(step.x + step.error, held, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
+def test_a_target_that_overflows_the_command_is_named_and_changes_nothing(
+    full_robot, rng, compiled
+):
+    tasks = None if compiled else [Delegating(DevelopedViewTask("ee", RADIUS))]
+    controller = JogController(full_robot, RADIUS, tasks=tasks)
+    q, still = random_configuration(full_robot, rng, 0.3), np.zeros(4)
+    first = controller.step(q, still, 0.01)
+    far = first.x + np.array([1e308, 0.0, 0.0, 0.0])
+    with pytest.raises(robin_pin.ConfigurationError, match=r"overflows: xdot = .*, e = \["):
+        controller.step(first.q, still, 0.01, target=far)
+    step = controller.step(first.q, still, 0.01)  # holds what it held before
+    np.testing.assert_allclose(step.x + step.error, first.x, rtol=0, atol=1e-12)
+
+
+def test_settings_changed_between_steps_are_checked(full_robot):
+    controller = JogController(full_robot, RADIUS)
+    with pytest.raises(robin_pin.ParameterError, match="null_space_gain"):
+        controller.null_space_gain = -1.0
+    with pytest.raises(robin_pin.ParameterError, match="damping_threshold"):
+        controller.damping_threshold = 0.0
+    with pytest.raises(robin_pin.ParameterError, match="corrector must be True or False"):
+        controller.corrector = 1
+    controller.feedback_gain = 5  # an int is taken as a float
+    assert type(controller.feedback_gain) is float and controller.feedback_gain == 5.0
