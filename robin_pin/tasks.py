@@ -75,7 +75,6 @@ class DevelopedViewTask:
         self._period = 2.0 * math.pi * self.radius
         self._heading = "alpha" in coords
         self._l = coords.index("l") if "l" in coords else None
-        self._alpha = coords.index("alpha") if self._heading else None
 
     def evaluate(
         self,
@@ -106,10 +105,8 @@ class DevelopedViewTask:
         return state, rows
 
     def error(self, reference: np.ndarray, state: np.ndarray) -> np.ndarray:
-        e = reference - state
-        if self._alpha is not None:
-            e[self._alpha] = math.remainder(e[self._alpha], 2.0 * math.pi)
-        return e
+        reference, state = np.ascontiguousarray(reference), np.ascontiguousarray(state)
+        return developed_view_error(reference, state, self._rows)
 
     def slide(self, reference: np.ndarray, state: np.ndarray, jogged: np.ndarray) -> np.ndarray:
         return np.where(jogged, state, reference)
