@@ -577,7 +577,9 @@ class JogController:
         )  # fmt: skip
         return q, self._previous, x, error, jac, solution, shrink
 
-    def _raise(self, status: int, q: np.ndarray, xdot: np.ndarray, dt: float, error) -> None:
+    def _raise(
+        self, status: int, q: np.ndarray, xdot: np.ndarray, dt: float, error: np.ndarray
+    ) -> None:
         """The error of a failed compiled step, naming the bad value."""
         if status == _BAD_INPUT:
             self._checked(q, xdot, dt)
