@@ -238,7 +238,7 @@ def part_case(name, make_controller, inputs, dt, budget, quick, info):
     if getattr(first, "_stack", None) is None:
         return {"skipped": "the parts follow the compiled developed-view step"}
     model = first.model
-    first_point = len(first._frame_ids)  # the points follow the task frames
+    first_point = first._first_point  # the points follow the task frames
     info["in_step"] = name in IN_STEP
     frames = []  # (origins, axes, frame Jacobians) at each input
     for c, (q, xdot) in zip(controllers, inputs, strict=True):
@@ -272,7 +272,7 @@ def part_case(name, make_controller, inputs, dt, budget, quick, info):
         plans = [c._plan_developed_view(q, x, dt, None) for c, (q, x) in pairs]
 
         def fn(i):
-            q, states, _, _, jac, solution, _ = plans[i]
+            q, states, _, _, jac, solution = plans[i]
             controllers[i]._correct(q, jac, states, solution, dt)
 
     elif name == "developed_view":
@@ -298,9 +298,9 @@ def part_case(name, make_controller, inputs, dt, budget, quick, info):
         prepared = []  # the plan's own command K e + xdot and gradient k0 dw/dq
         for c, (q, xdot), (origins, _, jacobians) in zip(controllers, inputs, frames, strict=True):
             c._last_q = q.copy()
-            _, _, _, error, jac, _, shrink = c._plan_developed_view(q, xdot, dt, None)
+            _, _, _, error, jac, plan = c._plan_developed_view(q, xdot, dt, None)
             terms = objective_kernel(origins[first_point:], jacobians[first_point:], *arguments)
-            command = (xdot + c.feedback_gain * error) * shrink
+            command = (xdot + c.feedback_gain * error) * plan.shrink
             gradient = c.null_space_gain * terms[6]
             if c.joint_limit_gain > 0.0:  # the joint-centring term, as the plan adds it
                 middle, half_range2 = c._joints[_MIDDLE], c._joints[_HALF_RANGE2]

@@ -301,7 +301,7 @@ class JogController:
         self._table = np.zeros((len(read), 12)) if self._copied else live
         self._rows = np.array(range(len(read)) if self._copied else read, dtype=int)
         self._support = support_mask(model, read)
-        self._point_slots = np.arange(len(self._frame_ids), len(read))
+        self._first_point = len(self._frame_ids)  # the points' first row in _rows
         self._stack = developed_view_arrays(self.tasks, self._frames)
         self.labels = tuple(label for task in self.tasks for label in task.labels)
         self.dim = len(self.labels)
@@ -341,7 +341,7 @@ class JogController:
             # step (data.J and the placement table are views that follow each kinematics pass)
             frames = (self._table, self._rows, *self._stack)
             self._static_step = (
-                *self._kept, self.data.J, self._support, *frames, len(self._frame_ids),
+                *self._kept, self.data.J, self._support, *frames, self._first_point,
                 *self._objective.kernel_arguments, self._joints, self._locked, *self._work,
             )  # fmt: skip
             self._static_correction = (*frames, self._joints)
@@ -410,8 +410,8 @@ class JogController:
     def _point_data(self) -> tuple[np.ndarray, np.ndarray]:
         """Origins (P, 3) and linear Jacobians (P, 3, n) of the points, after _kinematics."""
         table, rows = self._placement_table()
-        origins = table[rows[self._point_slots], 9:]
-        support = self._support[self._point_slots]
+        origins = table[rows[self._first_point :], 9:]
+        support = self._support[self._first_point :]
         return origins, lwa_jacobians(self.data.J, support, origins)[:, :3]
 
     def _placement_table(self) -> tuple[np.ndarray, np.ndarray]:
@@ -504,7 +504,7 @@ class JogController:
         if not (type(dt) is float and 0.0 < dt < math.inf):  # the common case, checked fast
             dt = real("dt", dt, positive=True)
         plan = self._plan if self._stack is None else self._plan_developed_view
-        q, states, x, error, jac, solution, shrink = plan(q, xdot, dt, target)
+        q, states, x, error, jac, solution = plan(q, xdot, dt, target)
         degenerate = bool(self._degenerable) and any(t.degenerate for t in self._degenerable)
         if self.corrector and solution.movable:  # else every joint is stopped or locked
             q_next, qdot = self._correct(q, jac, states, solution, dt)
@@ -530,7 +530,7 @@ class JogController:
             error,
             solution.sigma_min,
             solution.damping,
-            solution.scale * shrink,
+            solution.scale * solution.shrink,
             solution.beta,
             tuple(self.joint_names[i] for i in np.flatnonzero(limited))
             if solution.any_limited
@@ -575,7 +575,7 @@ class JogController:
             qdot, q_next, limited, free, inverse, sigma_min, damping, scale, beta, promised,
             reach, movable, any_limited, shrink,
         )  # fmt: skip
-        return q, self._previous, x, error, jac, solution, shrink
+        return q, self._previous, x, error, jac, solution
 
     def _raise(
         self, status: int, q: np.ndarray, xdot: np.ndarray, dt: float, error: np.ndarray
@@ -606,8 +606,9 @@ class JogController:
 
     def _plan(self, q, xdot, dt, target):
         """The step up to the corrector for any tasks: their states (list) and stacked
-        (x), the error (dim,), the stacked Jacobian (dim, n), the :class:`_Solution` and the
-        shrink factor of a too large command, after the input checks (q returned clipped)."""
+        (x), the error (dim,), the stacked Jacobian (dim, n) and the :class:`_Solution` (with
+        the shrink factor of a too large command), after the input checks (q returned
+        clipped)."""
         q = self._checked(q, xdot, dt)
         self._kinematics(q)
         previous = [None] * len(self.tasks) if self._previous is None else self._previous
@@ -650,7 +651,7 @@ class JogController:
         )  # fmt: skip
         self._previous = states
         solution = _Solution(*solved, shrink)
-        return q, states, np.concatenate(states), error, jac, solution, shrink
+        return q, states, np.concatenate(states), error, jac, solution
 
     def _correct(self, q, jac, states, solution, dt) -> tuple[np.ndarray, np.ndarray]:
         """Newton corrections at ``q_next`` so that the task moves by what the linear model

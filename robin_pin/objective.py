@@ -153,20 +153,18 @@ class Objective:
             raise ParameterError(f"n_points must be >= 1, got {n_points!r}")
         self.height_weights = _weights("height_weights", height_weights, n_points)
         self.obstacle_weights = _weights("obstacle_weights", obstacle_weights, n_points)
-        self._centres = np.array([[o.l, o.z] for o in self.obstacles]).reshape(-1, 2)
-        self._inlet = np.array([isinstance(o, InletObstacle) for o in self.obstacles], dtype=bool)
+        centres = np.array([[o.l, o.z] for o in self.obstacles]).reshape(-1, 2)
+        inlet = np.array([isinstance(o, InletObstacle) for o in self.obstacles], dtype=float)
         self._radii = np.array([o.radius for o in self.obstacles], dtype=float)
         weights = np.array([[o.weight] for o in self.obstacles], dtype=float).reshape(-1, 1)
-        self._r2 = self._radii**2
-        self._reach2 = (self._radii + self.margin) ** 2
-        self._span = self._reach2 - self._r2
+        r2, reach2 = self._radii**2, (self._radii + self.margin) ** 2
+        # one row per obstacle: centre l, z, (r + margin)^2, r^2, their difference, inlet
+        table = [centres.T, reach2, r2, reach2 - r2, inlet]
+        self._table = np.vstack(table).T.reshape(-1, 6).copy()
         # w_j k1_i of the points (P) then of the links (P - 1): shape (m, 2 P - 1)
         self._weight = weights * np.concatenate([self.obstacle_weights, self.obstacle_weights[:-1]])
         #: The arguments of :func:`objective_kernel` after the points and their Jacobians,
         #: for compiled callers such as the JOG step.
-        # one row per obstacle: centre l, z, (r + margin)^2, r^2, their difference, inlet
-        table = [self._centres.T, self._reach2, self._r2, self._span, self._inlet]
-        self._table = np.vstack(table).T.reshape(-1, 6).copy()
         self.kernel_arguments = (
             self.radius,
             self.h_star,
