@@ -39,19 +39,23 @@ from robin_pin.exceptions import ConfigurationError, ParameterError
 class CircularObstacle:
     """A circle in the developed view: centre (l, z) [m], radius [m], weight w_j^* [-].
 
-    It stands for the envelope of a branch-pipe inlet on the main pipe surface.
+    It stands for the envelope of a branch-pipe inlet on the main pipe surface; in 3D (the
+    safety layer, :mod:`robin_pin.clearance`) that inlet is a solid cylinder of this radius,
+    its axis radial at phi0 = l / R, standing ``height`` [m] out of the main pipe surface.
     """
 
     l: float
     z: float
     radius: float
     weight: float = 1.0
+    height: float = 0.5
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "l", real("obstacle l", self.l))
         object.__setattr__(self, "z", real("obstacle z", self.z))
         object.__setattr__(self, "radius", real("obstacle radius", self.radius, positive=True))
         object.__setattr__(self, "weight", real("obstacle weight", self.weight, non_negative=True))
+        object.__setattr__(self, "height", real("obstacle height", self.height, positive=True))
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,49 @@
+"""What the 3D safety layer of a JOG step reports (:attr:`robin_pin.JogStep.safety`)."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+#: Body groups of the safety model, in the order of :class:`GroupClearance`.
+GROUPS: tuple[str, ...] = ("arm", "holder", "probe")
+
+
+class GroupClearance(NamedTuple):
+    """Smallest 3D signed distance [m] of each body group to anything it must not touch
+    (the main pipe, the inlets, the scene obstacles and the other robot bodies of the
+    SRDF's collision pairs; negative = penetration): ``arm`` (carriage, arm and snake
+    links and actuators), ``holder`` (the probe holder link), ``probe`` (the probe body,
+    whose contact face may touch the main pipe)."""
+
+    arm: float
+    holder: float
+    probe: float
+
+
+class SafetyReport(NamedTuple):
+    """The 3D safety layer's account of one step.
+
+    ``scale`` in [0, 1]: the share of the commanded task motion kept (1 = as commanded,
+    0 = halted); ``halted``: the commanded motion was stopped; ``reason``: why the motion
+    was slowed or halted (``""`` when free), e.g. ``"cell_11 - pipe 2.0 mm"``;
+    ``closest`` / ``distance`` [m]: the body pair with the smallest clearance at the input
+    configuration and that clearance; ``clearance``: per body group (:class:`GroupClearance`);
+    ``task_limited``: the task coordinates stopped at a task-space limit (e.g. ``"ee.h"``
+    when the probe face reached the surface); ``acceleration_limited``: a joint acceleration
+    limit shortened the step; ``heading_singular``: the probe axis is near the surface
+    normal, where alpha is ill-defined (it is then held by damping, never swung)."""
+
+    scale: float
+    halted: bool
+    reason: str
+    closest: str
+    distance: float
+    clearance: GroupClearance
+    task_limited: tuple[str, ...] = ()
+    acceleration_limited: bool = False
+    heading_singular: bool = False
+
+    @property
+    def slowed(self) -> bool:
+        """The 3D layer slowed or halted the commanded motion."""
+        return self.scale < 1.0
