@@ -310,7 +310,7 @@ def part_case(name, make_controller, inputs, dt, budget, quick, info):
         def fn(i):
             q, jac, command, gradient = prepared[i]
             solve(q, jac, command, gradient, first._locked, first.lower, first.upper, vmax, dt,
-                  first.damping_threshold, first.max_damping)  # fmt: skip
+                  first.damping_threshold, first.max_damping, first.joint_metric)  # fmt: skip
 
     elif name == "frame_jacobians":
         ids = [*first._frame_ids, *first._point_ids]

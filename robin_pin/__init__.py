@@ -1,7 +1,7 @@
 """robin_pin: the ROBIN pipe-inspection robot on Pinocchio, with its developed-view JOG."""
 
 from robin_pin.description import PARAMETERS, VARIANTS, default_parameters, load, urdf_string
-from robin_pin.developed_view import developed_view
+from robin_pin.developed_view import COORDINATES, REPORT_COORDINATES, developed_view
 from robin_pin.exceptions import (
     ConfigurationError,
     FrameError,
@@ -18,7 +18,9 @@ from robin_pin.scenario import Scenario, load_scenario
 drop_stale_kernels()  # numba loads a cached kernel at its first call, not at import
 
 __all__ = [
+    "COORDINATES",
     "PARAMETERS",
+    "REPORT_COORDINATES",
     "VARIANTS",
     "CircularObstacle",
     "ConfigurationError",

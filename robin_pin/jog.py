@@ -33,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
+from robin_pin.bodies import PROBE_LINK
 from robin_pin.checks import real
 from robin_pin.developed_view import (
     COORDINATES,
@@ -51,6 +52,9 @@ from robin_pin.kinematics import (
     support_mask,
 )
 from robin_pin.objective import CircularObstacle, Objective, ObjectiveTerms, objective_kernel
+from robin_pin.safety import SafetyLayer, SafetySettings
+from robin_pin.safety_report import SafetyReport
+from robin_pin.scene import Box, Cylinder
 from robin_pin.solver import NO_GRADIENT, correction, solve
 from robin_pin.tasks import (
     DevelopedViewTask,
@@ -61,6 +65,9 @@ from robin_pin.tasks import (
     developed_view_stack,
 )
 
+#: Joint weight of the rail (joint_1 of a robot with the rail ring dh_0) in the weighted
+#: least-norm inverse (the other joints weigh 1): the rail does the circumferential work.
+RAIL_WEIGHT = 1e-3
 #: Extremal points of the 13-DoF robot (eq. 22): origins of these D-H frames.
 EXTREMAL_FRAMES: tuple[str, ...] = ("dh_4", "dh_6", "dh_8", "dh_10", "dh_13")
 #: Share of the velocity limits the solver plans with; the rest is room for the corrector.
@@ -72,6 +79,22 @@ LIMIT_TOLERANCE = 1e-9
 #: Largest task command [m/s, rad/s] the solver is given: a larger one is scaled down to it,
 #: direction kept (it is far beyond every velocity limit anyway), so J^+ xdot cannot overflow.
 COMMAND_LIMIT = 1e6
+
+
+def _joint_metric(model: pin.Model, joint_weights: Sequence[float] | None) -> np.ndarray:
+    """The inverse joint weights (nv,) of the weighted least-norm inverse: 1 / ``joint_weights``,
+    or by default 1 for every joint but the rail (:data:`RAIL_WEIGHT`)."""
+    if joint_weights is None:
+        metric = np.ones(model.nv)
+        if model.existFrame("dh_0") and model.existJointName("joint_1") and model.nv >= 7:
+            metric[model.joints[model.getJointId("joint_1")].idx_v] = 1.0 / RAIL_WEIGHT
+        return metric
+    if isinstance(joint_weights, str):
+        raise ParameterError(f"joint_weights must be {model.nv} numbers, got {joint_weights!r}")
+    weights = np.array([real("joint_weights", w, positive=True) for w in joint_weights])
+    if weights.shape != (model.nv,):
+        raise ParameterError(f"joint_weights must have {model.nv} values, got {weights.size}")
+    return 1.0 / weights
 
 
 def extremal_frames(nq: int) -> tuple[str, ...]:
@@ -129,6 +152,7 @@ class JogStep(NamedTuple):
     limited_joints: tuple[str, ...]
     frame_degenerate: bool = False
     guard: GuardReport | None = None
+    safety: SafetyReport | None = None
 
     @property
     def guarded(self) -> bool:
@@ -226,6 +250,9 @@ class JogController:
         corrector: bool = True,
         joint_limit_gain: float = 0.0,
         guard: Guard | None = None,
+        scene: Sequence[Box | Cylinder] = (),
+        safety: SafetySettings | None = SafetySettings(),  # noqa: B008 - frozen
+        joint_weights: Sequence[float] | None = None,
     ) -> None:
         model = robot.model if isinstance(robot, pin.RobotWrapper) else robot
         if not isinstance(model, pin.Model):
@@ -238,6 +265,18 @@ class JogController:
         self.model = model
         self.data = model.createData()
         self.radius = check_radius(pipe_radius)
+        self._safety: SafetyLayer | None = None
+        if safety is not None:
+            if not isinstance(robot, pin.RobotWrapper):
+                raise ParameterError(
+                    "the 3D safety layer needs the robot's collision bodies: pass a "
+                    "pin.RobotWrapper with a collision model (robin_pin.load), or safety=None"
+                )
+            self._safety = SafetyLayer(
+                robot, model, self.data, self.radius, obstacles, scene, safety
+            )
+        elif scene:
+            raise ParameterError("scene obstacles need the 3D safety layer (safety=None given)")
         built_for = getattr(robot, "pipe_radius", None)  # robin_pin.load records it
         if built_for is not None and not math.isclose(built_for, self.radius, rel_tol=1e-12):
             raise ParameterError(
@@ -305,6 +344,7 @@ class JogController:
         self._stack = developed_view_arrays(self.tasks, self._frames)
         self.labels = tuple(label for task in self.tasks for label in task.labels)
         self.dim = len(self.labels)
+        self._report_form = len(self.tasks) == 1 and self.labels[-1].endswith(".tilt")
         self._bounds = np.cumsum([len(task.labels) for task in self.tasks])[:-1]
         lower, upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
         velocity = model.velocityLimit.copy()
@@ -323,9 +363,11 @@ class JogController:
                 0.5 * (upper + lower),
                 (0.5 * (upper - lower)) ** 2,
                 2.0 * velocity,
+                _joint_metric(model, joint_weights),
             ]
         )
         self._joints.flags.writeable = False
+        self._limits = self._joints[[_LOWER, _UPPER, _VMAX]]
         self._degenerable = tuple(t for t in self.tasks if hasattr(t, "degenerate"))
         self._q_shape, self._x_shape = (model.nq,), (self.dim,)
         m, n = self.dim, model.nv
@@ -354,6 +396,16 @@ class JogController:
         return self._objective
 
     @property
+    def safety_layer(self) -> SafetyLayer | None:
+        """The 3D safety layer (:mod:`robin_pin.safety`), None when it is off."""
+        return self._safety
+
+    @property
+    def joint_metric(self) -> np.ndarray:
+        """The inverse joint weights (n,) of the weighted least-norm inverse (read-only)."""
+        return self._joints[_METRIC]
+
+    @property
     def lower(self) -> np.ndarray:
         """Lower position limits (n,) [rad], the model's (read-only)."""
         return self._joints[_LOWER]
@@ -375,6 +427,7 @@ class JogController:
         self._reference: np.ndarray | list[np.ndarray] | None = None
         self._previous: np.ndarray | list[np.ndarray] | None = None
         self._last_q: np.ndarray | None = None
+        self._last_qdot: np.ndarray | None = None
         self._jogged = self._kept[2]
         self._jogged[:] = False
 
@@ -500,11 +553,15 @@ class JogController:
             not (type(xdot) is np.ndarray and xdot.dtype is _FLOAT and xdot.shape == self._x_shape)
             or not xdot.flags.carray
         ):
-            xdot = _kernel_vector(xdot, self.dim, "xdot")
+            xdot = self._command(xdot, "xdot")
         if not (type(dt) is float and 0.0 < dt < math.inf):  # the common case, checked fast
             dt = real("dt", dt, positive=True)
         plan = self._plan if self._stack is None else self._plan_developed_view
+        previous_qdot = self._continued_velocity(q, dt)
         q, states, x, error, jac, solution = plan(q, xdot, dt, target)
+        safety = None
+        if self._safety is not None:  # data holds the kinematics at q
+            solution, safety = self._make_safe(q, jac, solution, previous_qdot, dt)
         degenerate = bool(self._degenerable) and any(t.degenerate for t in self._degenerable)
         if self.corrector and solution.movable:  # else every joint is stopped or locked
             q_next, qdot = self._correct(q, jac, states, solution, dt)
@@ -521,7 +578,14 @@ class JogController:
             if report.scale < 1.0:  # slow down along the same direction (or halt)
                 qdot = qdot * report.scale
                 q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)
+        if safety is not None:
+            qdot, shortened = self._safety.limit_acceleration(qdot, previous_qdot, dt)
+            if shortened:
+                q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)
+                qdot = (q_next - q) / dt
+                safety = safety._replace(acceleration_limited=True)
         self._last_q = q_next.copy()
+        self._last_qdot = qdot.copy()
         limited = solution.limited
         return JogStep(
             q_next,
@@ -537,7 +601,40 @@ class JogController:
             else (),
             degenerate,
             report,
+            safety,
         )
+
+    def _command(self, values: object, name: str) -> np.ndarray:
+        """A command or target (dim,) as a kernel vector; for the default task (l, z, h,
+        alpha, tilt) the report's four coordinates are taken too, with tilt rate 0 (a
+        command: tilt held) or tilt 0 (a target: the probe flat)."""
+        if self._report_form and np.shape(values) == (self.dim - 1,):
+            values = np.append(np.asarray(values, dtype=float), 0.0)
+        return _kernel_vector(values, self.dim, name)
+
+    def _continued_velocity(self, q: np.ndarray, dt: float) -> np.ndarray:
+        """The last step's qdot when ``q`` continues it (within two steps at the velocity
+        limits of the last output), else (0,): a new start, its velocity unknown."""
+        if self._last_qdot is None or not _continues(q, self._last_q, self._joints[_JUMP], dt):
+            return _NONE
+        return self._last_qdot
+
+    def _make_safe(self, q, jac, solution, previous_qdot, dt):
+        """The plan's solution made safe by the 3D layer (:meth:`SafetyLayer.constrain`)."""
+        qdot, report = self._safety.constrain(
+            q, solution.qdot, previous_qdot, dt, jac, solution.free, self._limits,
+        )  # fmt: skip
+        if report.reason.startswith(f"{PROBE_LINK} - pipe "):  # the probe face on the surface
+            report = report._replace(task_limited=tuple(x for x in self.labels if x[-2:] == ".h"))
+        if qdot is solution.qdot:
+            return solution, report
+        step = qdot * dt
+        q_next = np.minimum(np.maximum(q + step, self.lower), self.upper)
+        safe = solution._replace(
+            qdot=qdot, q_next=q_next, promised=jac @ step, reach=float(np.abs(step).max()),
+            movable=bool(np.any(step != 0.0)) and solution.movable,
+        )  # fmt: skip
+        return safe, report
 
     def _checked(self, q: np.ndarray, xdot: np.ndarray, dt: float) -> np.ndarray:
         """``q`` checked and clipped to the limits (:func:`_check_inputs`), after a
@@ -555,7 +652,11 @@ class JogController:
         """:meth:`_plan` for a stack of developed-view tasks, compiled in one kernel (the
         same arithmetic, input checks included); the states are the kept array (dim,)."""
         tracking = target is not None
-        target = check_vector(target, self.dim, "target").copy() if tracking else _NONE
+        target = (
+            check_vector(self._command(target, "target"), self.dim, "target").copy()
+            if tracking
+            else _NONE
+        )
         pin.computeJointJacobians(self.model, self.data, q)  # as _kinematics, inline
         pin.updateFramePlacements(self.model, self.data)
         status, x, error, q_next, *scalars = self._developed_view_kernel(
@@ -648,6 +749,7 @@ class JogController:
         solved = solve(
             q, jac, command * shrink, gradient, self._locked, self.lower, self.upper,
             self._joints[_VMAX], dt, self.damping_threshold, self.max_damping,
+            self._joints[_METRIC],
         )  # fmt: skip
         self._previous = states
         solution = _Solution(*solved, shrink)
@@ -677,6 +779,7 @@ class JogController:
                 q_next, again = correction(
                     q, q_next, jac, solution.free, solution.inverse, solution.promised + error,
                     self.lower, self.upper, self.velocity_limit, dt, solution.reach,
+                    self._joints[_METRIC],
                 )  # fmt: skip
             else:
                 if self._copied:
@@ -714,7 +817,17 @@ _FLOAT = np.dtype(np.float64)
 _OVERFLOW, _POINT_ON_AXIS, _BAD_INPUT, _CLIPPED = 3, 4, 5, 6
 #: Rows of JogController._joints: position limits, velocity limits with and without the
 #: headroom, middle and squared half range of each joint, largest jump of a continued run.
-_LOWER, _UPPER, _VMAX, _VLIMIT, _MIDDLE, _HALF_RANGE2, _JUMP = range(7)
+#: last row: the inverse joint weights of the weighted least-norm inverse (``metric``).
+_LOWER, _UPPER, _VMAX, _VLIMIT, _MIDDLE, _HALF_RANGE2, _JUMP, _METRIC = range(8)
+
+
+@njit(cache=True)
+def _continues(q, last, jump, dt):  # pragma: no cover - compiled
+    """``q`` is within ``jump`` dt (n,) of ``last`` in every joint."""
+    for i in range(q.size):  # noqa: SIM110 - numba compiles the loop, not all(generator)
+        if abs(q[i] - last[i]) > jump[i] * dt:
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -807,7 +920,7 @@ def _developed_view_step(
     lower, upper = joints[_LOWER], joints[_UPPER]
     solved = solve(
         q, jac, command * shrink, gradient, locked, lower, upper, joints[_VMAX], dt, threshold,
-        max_damping,
+        max_damping, joints[_METRIC],
     )  # fmt: skip
     qdot, q_next, limited, free, inverse, sigma_min, damping, scale, beta, promised = solved[:10]
     reach, movable, any_limited = solved[10:]
@@ -838,7 +951,7 @@ def _developed_view_correction(
     residual = promised + developed_view_error(states, moved, kinds)
     q_next, again = correction(
         q, q_next, jac, free, inverse, residual, joints[_LOWER], joints[_UPPER],
-        joints[_VLIMIT], dt, reach,
+        joints[_VLIMIT], dt, reach, joints[_METRIC],
     )  # fmt: skip
     return 0, q_next, (q_next - q) / dt, again
 

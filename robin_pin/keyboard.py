@@ -40,7 +40,7 @@ import numpy as np
 import pinocchio as pin
 
 from robin_pin.description import load
-from robin_pin.developed_view import COORDINATES
+from robin_pin.developed_view import REPORT_COORDINATES
 from robin_pin.exceptions import ParameterError, RobinError, ScenarioError
 from robin_pin.jog import (
     Guard,
@@ -571,7 +571,7 @@ def _coordinates(
 ) -> np.ndarray | None:
     """The task coordinates of ``controller`` at ``q`` when its first four are l, z, h,
     alpha (l unwrapped near ``previous``), else None."""
-    if tuple(label.split(".")[-1] for label in controller.labels[:4]) != COORDINATES:
+    if tuple(label.split(".")[-1] for label in controller.labels[:4]) != REPORT_COORDINATES:
         return None
     try:
         return controller.task_coordinates(q, previous=previous)

@@ -63,29 +63,17 @@ def symmetric_eigen(matrix):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def damped_solve(
-    jac, free, fixed_qdot, command, gradient, vmax, threshold, max_damping
-):  # pragma: no cover - compiled
-    """qdot = s J^+ v + beta (I - J^+ J) g over the ``free`` joints, the others keeping
-    ``fixed_qdot``: J^+ = J^T (J J^T + lambda^2 I)^-1 with lambda = max_damping
-    sqrt(1 - (sigma_min / threshold)^2) below the threshold (else 0), s <= 1 the largest
-    scale of the task part within ``vmax``, beta in [0, 1] the largest share of the
-    null-space part within it. ``jac`` (m, n), ``command`` v (m,), ``gradient`` g (n,) or
-    (0,) for none. Returns qdot (n,), (J J^T + lambda^2 I)^-1 (m, m), sigma_min, lambda, s,
-    beta. Small loops throughout: m is the task dimension (4 for the JOG)."""
-    m, n = jac.shape
-    columns = np.flatnonzero(free)
-    rhs = command.copy()
-    for col in range(n):
-        if not free[col]:
-            for a in range(m):
-                rhs[a] -= jac[a, col] * fixed_qdot[col]
+def damped_inverse(jac, columns, metric, threshold, max_damping):  # pragma: no cover
+    """(J M J^T + lambda^2 I)^-1 (m, m) over the joints ``columns``, with M = diag(``metric``),
+    its sigma_min and lambda = max_damping sqrt(1 - (sigma_min / threshold)^2) below the
+    threshold (else 0); an exactly singular direction with no damping is dropped."""
+    m = jac.shape[0]
     gram = np.empty((m, m))
     for a in range(m):
         for b in range(a, m):
             total = 0.0
             for col in columns:
-                total += jac[a, col] * jac[b, col]
+                total += jac[a, col] * jac[b, col] * metric[col]
             gram[a, b] = gram[b, a] = total
     values, vectors = symmetric_eigen(gram)
     sigma_min = math.sqrt(max(values[0], 0.0))
@@ -93,7 +81,7 @@ def damped_solve(
     if sigma_min < threshold:
         damping = max_damping * math.sqrt(1.0 - (sigma_min / threshold) ** 2)
     shifted = values  # + lambda^2, in place
-    for k in range(m):  # exactly singular and no damping allowed: drop that direction
+    for k in range(m):
         shifted[k] += damping * damping
         if shifted[k] <= 0.0:
             shifted[k] = np.inf
@@ -102,10 +90,36 @@ def damped_solve(
         for b in range(m):
             for k in range(m):
                 inverse[a, b] += vectors[a, k] * vectors[b, k] / shifted[k]
+    return inverse, sigma_min, damping
+
+
+@njit(cache=True)
+def damped_solve(
+    jac, free, fixed_qdot, command, gradient, vmax, threshold, max_damping, metric
+):  # pragma: no cover - compiled
+    """qdot = s J^+ v + beta (I - J^# J) g over the ``free`` joints, the others keeping
+    ``fixed_qdot``. The task part uses the weighted least-norm inverse J^+ = M J^T (J M J^T
+    + lambda^2 I)^-1, M = diag(``metric``) (n,) the inverse joint weights (ones: the
+    report's eq. 11; a large entry makes that joint cheap, so it does more of the task);
+    the null-space part the plain projector (J^# the unweighted damped inverse), so that
+    the gradient g is followed as in eq. 11 whatever the weights. lambda = max_damping
+    sqrt(1 - (sigma_min / threshold)^2) below the threshold (else 0), s <= 1 the largest
+    scale of the task part within ``vmax``, beta in [0, 1] the largest share of the
+    null-space part within it. ``jac`` (m, n), ``command`` v (m,), ``gradient`` g (n,) or
+    (0,) for none. Returns qdot (n,), (J M J^T + lambda^2 I)^-1 (m, m), sigma_min, lambda,
+    s, beta. Small loops throughout: m is the task dimension (5 for the JOG)."""
+    m, n = jac.shape
+    columns = np.flatnonzero(free)
+    rhs = command.copy()
+    for col in range(n):
+        if not free[col]:
+            for a in range(m):
+                rhs[a] -= jac[a, col] * fixed_qdot[col]
+    inverse, sigma_min, damping = damped_inverse(jac, columns, metric, threshold, max_damping)
     task = fixed_qdot.copy()
     weights = _times(inverse, rhs)
     for col in columns:
-        task[col] = _column_dot(jac, col, weights)
+        task[col] = metric[col] * _column_dot(jac, col, weights)
     scale = 1.0
     for col in range(n):
         if abs(task[col]) * scale > vmax[col]:
@@ -114,12 +128,17 @@ def damped_solve(
     beta = 0.0
     if gradient.size == 0:
         return task, inverse, sigma_min, damping, scale, beta
+    plain = inverse
+    for col in columns:
+        if metric[col] != 1.0:
+            plain = damped_inverse(jac, columns, np.ones(n), threshold, max_damping)[0]
+            break
     moved = np.zeros(m)  # J_f g
     for col in columns:
         for a in range(m):
             moved[a] += jac[a, col] * gradient[col]
-    weights = _times(inverse, moved)
-    projected = np.zeros(n)  # (I - J^+ J) g on the free joints
+    weights = _times(plain, moved)
+    projected = np.zeros(n)  # (I - J^# J) g on the free joints
     for col in columns:
         projected[col] = gradient[col] - _column_dot(jac, col, weights)
     beta = 1.0
@@ -156,11 +175,12 @@ def _column_dot(jac, col, weights):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def solve(
-    q, jac, command, gradient, locked, lower, upper, vmax, dt, threshold, max_damping
+    q, jac, command, gradient, locked, lower, upper, vmax, dt, threshold, max_damping, metric
 ):  # pragma: no cover - compiled
     """:func:`damped_solve` within the position limits: a joint that would cross ``lower`` or
     ``upper`` (n,) [rad] in ``dt`` [s] is stopped at the limit and the remaining joints are
-    re-solved (``locked`` (n,) bool never move). Returns qdot (n,) [rad/s], q_next (n,)
+    re-solved (``locked`` (n,) bool never move; ``metric`` (n,) the inverse joint weights).
+    Returns qdot (n,) [rad/s], q_next (n,)
     (clipped to the limits against rounding), the limited joints (n,) bool, the free joints
     of the last solve (n,) bool, its (J J^T + lambda^2 I)^-1, sigma_min, lambda, s, beta,
     the task motion J qdot dt (m,) the linear model promises, max |qdot| dt [rad], whether
@@ -177,7 +197,7 @@ def solve(
         if attempt:
             free = ~fixed
         qdot, inverse, sigma_min, damping, scale, beta = damped_solve(
-            jac, free, qdot, command, gradient, vmax, threshold, max_damping
+            jac, free, qdot, command, gradient, vmax, threshold, max_damping, metric
         )
         crossed = False
         for i in range(n):
@@ -204,9 +224,9 @@ def solve(
 
 @njit(cache=True)
 def correction(
-    q, q_next, jac, free, inverse, residual, lower, upper, vlimit, dt, reach
+    q, q_next, jac, free, inverse, residual, lower, upper, vlimit, dt, reach, metric
 ):  # pragma: no cover - compiled
-    """One Newton correction of ``q_next`` (n,): + J_f^T (J J^T + lambda^2 I)^-1 residual
+    """One Newton correction of ``q_next`` (n,): + M J_f^T (J M J^T + lambda^2 I)^-1 residual
     on the ``free`` joints, with ``jac`` (m, n) and ``inverse`` (m, m) from the solve at
     ``q`` and ``residual`` (m,) the task motion still missing. A correction that would cross
     a position limit or move a joint faster than ``vlimit`` [rad/s] over ``dt`` is not
@@ -218,7 +238,7 @@ def correction(
     largest = 0.0
     for col in range(q.size):
         if free[col]:
-            change = _column_dot(jac, col, weights)
+            change = metric[col] * _column_dot(jac, col, weights)
             corrected[col] += change
             largest = max(largest, abs(change))
     for col in range(q.size):

@@ -46,9 +46,13 @@ class Task(Protocol):
 
 
 class DevelopedViewTask:
-    """Chosen developed-view coordinates (eq. 18-21) of one frame: any of l, z, h, alpha.
+    """Chosen developed-view coordinates (eq. 18-21, and the tilt) of one frame: any of l,
+    z, h, alpha, tilt (default: all five; :data:`robin_pin.developed_view.REPORT_COORDINATES`
+    for the report's task).
 
-    Coordinates in [m] (l, z, h) and [rad] (alpha); l is unwrapped across the +-pi R seam.
+    Coordinates in [m] (l, z, h) and [rad] (alpha, tilt); l is unwrapped across the +-pi R
+    seam, alpha is wrapped in the error, tilt (in [-pi/2, pi/2]) is not. Without alpha the
+    task has no radial-axis singularity (tilt alone is defined wherever rho > 0).
     """
 
     def __init__(self, frame: str, radius: float, coordinates: Sequence[str] = COORDINATES) -> None:
@@ -70,10 +74,12 @@ class DevelopedViewTask:
         self.coordinates = coords
         self.labels = tuple(f"{frame}.{c}" for c in coords)
         self._rows = np.array([COORDINATES.index(c) for c in coords])
-        # frame_terms gives (l, z, h, alpha) with a heading, (l, z, h) without one
-        self._in_order = list(self._rows) == list(range(4 if "alpha" in coords else 3))
+        # frame_terms gives (l, z, h, alpha, tilt) with an axis, (l, z, h) without one: the
+        # state is its first len(coords) values when coords are in that order
+        self._in_order = list(self._rows) == list(range(len(coords)))
         self._period = 2.0 * math.pi * self.radius
         self._heading = "alpha" in coords
+        self._axis = self._heading or "tilt" in coords
         self._l = coords.index("l") if "l" in coords else None
 
     def evaluate(
@@ -91,12 +97,15 @@ class DevelopedViewTask:
         return self._terms(m, previous, False)[0]
 
     def _terms(self, m: pin.SE3, previous: np.ndarray | None, with_rows: bool):
-        axis = m.rotation[:, 2] if self._heading else None
+        axis = m.rotation[:, 2] if self._axis else None
         try:
-            state, rows = frame_terms(m.translation, axis, self.radius, with_rows)
+            state, rows = frame_terms(m.translation, axis, self.radius, with_rows, self._heading)
         except SingularityError as error:
             raise SingularityError(f"task frame {self.frames[0]!r}: {error}") from None
-        if not self._in_order:
+        if self._in_order:
+            size = len(self._rows)
+            state, rows = state[:size], (rows[:size] if with_rows else None)
+        else:
             state = state[self._rows]
             rows = rows[self._rows] if with_rows else None
         if previous is not None and self._l is not None:
@@ -129,8 +138,9 @@ def developed_view_arrays(
 
 @njit(cache=True)
 def developed_view_error(reference, state, kinds):  # pragma: no cover - compiled
-    """reference - state (dim,) of stacked developed-view coordinates, alpha wrapped to
-    [-pi, pi] (the compiled :meth:`DevelopedViewTask.error`)."""
+    """reference - state (dim,) of stacked developed-view coordinates, alpha (kind 3) wrapped
+    to [-pi, pi], the others (tilt, kind 4, included) not (the compiled
+    :meth:`DevelopedViewTask.error`)."""
     e = reference - state
     turn = 2.0 * math.pi
     for k in range(e.size):
@@ -158,20 +168,28 @@ def developed_view_stack(
     rows_wanted = jacobians.shape[0] > 0
     state = np.empty(dim)
     jac = np.zeros((dim, n))
-    values, rows = np.zeros(4), np.zeros((4, 6))
-    done, done_radius, done_heading = -1, 0.0, False  # the frame in values and rows
+    values, rows = np.zeros(5), np.zeros((5, 6))
+    # the frame in values and rows, and whether they hold its alpha and its tilt
+    done, done_radius, done_heading, done_tilt = -1, 0.0, False, False
     for k in range(dim):
         f, kind = slots[k], kinds[k]
-        heading = kind == 3
-        if f != done or radii[k] != done_radius or (heading and not done_heading):
+        heading = kind == 3  # alpha, with its radial-axis singularity
+        tilt = kind >= 3  # the tilt is cheap and never singular: with any axis coordinate
+        if (
+            f != done
+            or radii[k] != done_radius
+            or (heading and not done_heading)
+            or (tilt and not done_tilt)
+        ):
             o, a = origins[f], axes[f]
             rows[:] = 0.0
             status = frame_kernel(
-                o[0], o[1], o[2], a[0], a[1], a[2], radii[k], heading, rows_wanted, values, rows
-            )
+                o[0], o[1], o[2], a[0], a[1], a[2], radii[k], heading, tilt, rows_wanted,
+                values, rows,
+            )  # fmt: skip
             if status:
                 return status, state, jac
-            done, done_radius, done_heading = f, radii[k], heading
+            done, done_radius, done_heading, done_tilt = f, radii[k], heading, tilt
         value = values[kind]
         if kind == 0 and unwrap:
             period = 2.0 * math.pi * radii[k]

@@ -75,10 +75,18 @@ def dh_forward(
 
 
 def developed_view_reference(T: np.ndarray, R: float) -> np.ndarray:
-    """eq. (19) as READING-NOTES spells it, written independently of robin_pin."""
+    """eq. (19) as READING-NOTES spells it, written independently of robin_pin, and the tilt
+    asin(z . e_r) of the (unit) z axis out of the surface (not in the report)."""
     ox, oy, oz = T[:3, 3]
     zx, zy, zz = T[:3, 2]
     rho = np.sqrt(ox**2 + oy**2)
+    radial = np.array([ox, oy, 0.0]) / rho
     return np.array(
-        [R * np.arctan2(oy, ox), oz, rho - R, np.arctan2(zz, (-oy * zx + ox * zy) / rho)]
+        [
+            R * np.arctan2(oy, ox),
+            oz,
+            rho - R,
+            np.arctan2(zz, (-oy * zx + ox * zy) / rho),
+            np.arcsin(np.clip(T[:3, 2] @ radial, -1.0, 1.0)),
+        ]
     )

@@ -45,6 +45,7 @@
   <xacro:property name="r_arm" value="${0.08 * L3}"/>
   <xacro:property name="r_cell" value="${0.12 * L6}"/>
   <xacro:property name="probe_size" value="${0.3 * L7}"/>
+  <xacro:property name="probe_diameter" value="${0.4 * L7}"/>
   <xacro:property name="rail_width" value="${0.25 * (L1 - R)}"/>
   <xacro:property name="rail_radius" value="${R + 0.75 * rail_width}"/>
 

@@ -42,12 +42,13 @@
     </joint>
     <link name="cell_${i}">
       <xacro:robin_inertial mass="0.2"/>
+      <!-- the actuator: a can of diameter 2.6 r and length 2.6 r on the joint axis -->
       <visual>
-        <geometry><box size="${2.6 * r} ${2.6 * r} ${2.6 * r}"/></geometry>
+        <geometry><cylinder radius="${1.3 * r}" length="${2.6 * r}"/></geometry>
         <material name="robin_cell"/>
       </visual>
       <collision>
-        <geometry><box size="${2.6 * r} ${2.6 * r} ${2.6 * r}"/></geometry>
+        <geometry><cylinder radius="${1.3 * r}" length="${2.6 * r}"/></geometry>
       </collision>
       <xacro:if value="${dv > 0}">
         <visual>
@@ -107,7 +108,13 @@
     </xacro:if>
   </xacro:macro>
 
-  <!-- The end-effector frame `ee` with the probe holder (a small box on its z axis). -->
+  <!--
+    The end-effector frame `ee` (the probe holder frame) with the probe: a round probe of
+    diameter probe_diameter and length probe_size on z_e, in front of ee. Round about z_e so
+    that the probe's underside, its contact face, is probe_diameter / 2 below the z_e axis
+    whatever the roll about it: at tilt 0 (z_e in the surface's tangent plane) the face is
+    at h - probe_diameter / 2.
+  -->
   <xacro:macro name="robin_ee" params="parent xyz rpy">
     <joint name="ee_fixed" type="fixed">
       <parent link="${parent}"/>
@@ -117,12 +124,12 @@
     <link name="ee">
       <visual>
         <origin xyz="0 0 ${probe_size / 2}" rpy="0 0 0"/>
-        <geometry><box size="${probe_size} ${probe_size} ${probe_size}"/></geometry>
+        <geometry><cylinder radius="${probe_diameter / 2}" length="${probe_size}"/></geometry>
         <material name="robin_probe"/>
       </visual>
       <collision>
         <origin xyz="0 0 ${probe_size / 2}" rpy="0 0 0"/>
-        <geometry><box size="${probe_size} ${probe_size} ${probe_size}"/></geometry>
+        <geometry><cylinder radius="${probe_diameter / 2}" length="${probe_size}"/></geometry>
       </collision>
     </link>
   </xacro:macro>

@@ -1,0 +1,560 @@
+"""The JOG's 3D safety layer: every robot body stays out of the pipe, the inlets and the scene.
+
+The developed view is the operator's language; the robot's 3D bodies
+(:mod:`robin_pin.bodies`: capsules enclosing the URDF's collision geometry) are the safety
+model. Every step, at the configuration q:
+
+1. the signed distance d of every checked pair (:mod:`robin_pin.distances`): each body
+   against the main pipe (except the rail carriage, which runs on it), against every branch
+   inlet (a solid cylinder from the pipe axis to ``height`` above the surface) and every scene
+   obstacle, and the SRDF's body pairs (self-collision, the rail ring included);
+2. a safety distance d_s per pair: the allowance of the body's group
+   (:attr:`SafetySettings.clearance`), for the main pipe plus the as-built allowance
+   ``pipe_tolerance`` R + ``weld_cap`` (the probe against the pipe: 0, its face may touch),
+   plus the stopping distance at the body's current approach speed v: v (T / 2 + dt), T the
+   time the joints need to stop within their acceleration limits;
+3. velocity dampers for the pairs within ``influence`` of d_s:
+   d_dot = n . v(witness) = A qdot >= -xi max(d - d_s, 0) / influence (xi =
+   ``approach_speed``): a body slows down as it nears d_s and stops there; a pair already
+   inside d_s may not get closer, and motion that increases a clearance is never held back;
+4. the planned qdot (from the weighted least-norm JOG solve) is kept if it satisfies them;
+   else it is changed in the null space of the task (the probe moves exactly as before)
+   with the least weighted norm; only if the null space cannot, the commanded task motion
+   is slowed (the largest share s in [0, 1] that the null space can make safe), down to a
+   halt (s = 0), and the step's :class:`SafetyReport` names the pair that forced it
+   (``"cell_11 - pipe 2.0 mm"``).
+
+Finally the joint acceleration limits: the step's change of qdot is shortened to them (a new
+start, whose velocity is unknown, is not limited). d_s contains the stopping distance, so
+a step shortened this way still stops before contact.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+from numba import njit
+
+from robin_pin.bodies import ON_PIPE_LINKS, RobotBodies, robot_bodies
+from robin_pin.checks import real
+from robin_pin.distances import (
+    BOX,
+    CYLINDER,
+    PIPE,
+    ROW,
+    TORUS,
+    capsule_capsule,
+    capsule_solid,
+    point_rate_row,
+    solid_value,
+)
+from robin_pin.exceptions import ParameterError
+from robin_pin.kinematics import placement_table, support_mask
+from robin_pin.objective import CircularObstacle
+from robin_pin.safety_report import GROUPS, GroupClearance, SafetyReport
+from robin_pin.scene import Box, Cylinder
+
+#: A pair farther than this beyond its d_s and the influence zone [m] is only bounded (by
+#: its bounding sphere: one distance call), not solved; its distance is then a lower bound.
+FAR = 0.02
+#: Tolerance [m/s] on a damper inequality.
+RATE_TOLERANCE = 1e-9
+
+
+#: d_s of each body group against the pipe, the inlets and the scene [m] by default.
+DEFAULT_CLEARANCE = GroupClearance(arm=0.003, holder=0.003, probe=0.003)
+
+
+@dataclass(frozen=True)
+class SafetySettings:
+    """Settings of the 3D safety layer (lengths in [m], speeds in [m/s], times in [s]).
+
+    ``clearance``: d_s of each body group against everything (:class:`GroupClearance`);
+    ``pipe_tolerance`` [-] and ``weld_cap`` [m]: the as-built allowance added against the
+    main pipe, ``pipe_tolerance`` R + ``weld_cap`` (outer diameter tolerance of 1 % and a weld
+    cap of 2 mm by default); ``probe_contact``: d_s of the probe body against the main pipe
+    (0: its face may touch the surface, never go into it); ``self_clearance``: d_s between
+    robot bodies; ``influence``: how far beyond d_s a damper starts; ``approach_speed`` xi:
+    the fastest approach at the start of the influence zone; ``acceleration_time``: the
+    joint acceleration limits are the velocity limits over this time (0.1 s: the rail 5,
+    the arm 10 and the snake 15 rad/s^2 by default) unless ``joint_acceleration`` (n,)
+    [rad/s^2] is given.
+    """
+
+    clearance: GroupClearance = DEFAULT_CLEARANCE
+    pipe_tolerance: float = 0.005
+    weld_cap: float = 0.002
+    probe_contact: float = 0.0
+    self_clearance: float = 0.002
+    influence: float = 0.04
+    approach_speed: float = 0.2
+    acceleration_time: float = 0.1
+    joint_acceleration: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.clearance, GroupClearance):
+            raise ParameterError(
+                f"clearance must be a GroupClearance(arm, holder, probe), got {self.clearance!r}"
+            )
+        for name, value in zip(GROUPS, self.clearance, strict=True):
+            real(f"clearance.{name}", value, non_negative=True)
+        for name in ("pipe_tolerance", "weld_cap", "probe_contact", "self_clearance"):
+            real(name, getattr(self, name), non_negative=True)
+        for name in ("influence", "approach_speed", "acceleration_time"):
+            real(name, getattr(self, name), positive=True)
+        if self.joint_acceleration is not None:
+            values = tuple(
+                real("joint_acceleration", v, positive=True) for v in self.joint_acceleration
+            )
+            object.__setattr__(self, "joint_acceleration", values)
+
+
+class _Pairs(NamedTuple):
+    """The checked pairs of one layer (pairs,): kind (:data:`_SOLID` or :data:`_BODY`), the
+    body, the solid or second body, the static d_s [m], the body group, the name."""
+
+    kinds: np.ndarray
+    first: np.ndarray
+    second: np.ndarray
+    allowance: np.ndarray
+    groups: np.ndarray
+    names: tuple[str, ...]
+
+
+def _solid_rows(
+    radius: float, inlets: Sequence[CircularObstacle], scene: Sequence[Box | Cylinder], rail
+) -> tuple[np.ndarray, list[str]]:
+    rows, names = [np.zeros(ROW)], ["pipe"]
+    rows[0][0], rows[0][1] = PIPE, radius
+    for k, inlet in enumerate(inlets):
+        phi = inlet.l / radius
+        row = np.zeros(ROW)
+        row[0] = CYLINDER
+        row[1:4] = (0.0, 0.0, inlet.z)
+        row[4:7] = (math.cos(phi), math.sin(phi), 0.0)
+        row[7], row[8] = radius + inlet.height, inlet.radius
+        rows.append(row)
+        names.append(f"inlet_{k}")
+    for obstacle in scene:
+        row = np.zeros(ROW)
+        if isinstance(obstacle, Box):
+            row[0] = BOX
+            row[1:4] = obstacle.center
+            row[4:13] = pin.rpy.rpyToMatrix(*obstacle.rpy).ravel()
+            row[13:16] = 0.5 * np.array(obstacle.size)
+        elif isinstance(obstacle, Cylinder):
+            axis = np.array(obstacle.axis)
+            row[0] = CYLINDER
+            row[1:4] = np.array(obstacle.center) - 0.5 * obstacle.length * axis
+            row[4:7] = axis
+            row[7], row[8] = obstacle.length, obstacle.radius
+        else:
+            raise ParameterError(
+                f"scene obstacles must be robin_pin.scene.Box or Cylinder, got {obstacle!r}"
+            )
+        rows.append(row)
+        names.append(obstacle.name)
+    if rail is not None:
+        row = np.zeros(ROW)
+        row[0], row[1], row[2], row[3] = TORUS, rail.radius, rail.z, rail.tube
+        rows.append(row)
+        names.append("rail")
+    if len(set(names)) != len(names):
+        raise ParameterError(f"scene obstacle names must be unique and not pipe/inlet_k: {names}")
+    return np.array(rows), names
+
+
+class SafetyLayer:
+    """The 3D safety model of one controller (see the module doc): bodies of ``robot``, the
+    main pipe of ``radius`` [m], ``inlets`` (developed-view obstacles, each an inlet of its
+    height) and ``scene`` obstacles, with ``settings``; ``data`` is the controller's (its
+    placements are read in place)."""
+
+    def __init__(
+        self,
+        robot: pin.RobotWrapper,
+        model: pin.Model,
+        data: pin.Data,
+        radius: float,
+        inlets: Sequence[CircularObstacle],
+        scene: Sequence[Box | Cylinder],
+        settings: SafetySettings,
+    ) -> None:
+        if not isinstance(settings, SafetySettings):
+            raise ParameterError(f"safety must be SafetySettings or None, got {settings!r}")
+        if isinstance(scene, Box | Cylinder | str) or not isinstance(scene, Sequence):
+            raise ParameterError(f"scene must be a sequence of Box or Cylinder, got {scene!r}")
+        self.settings = settings
+        self.radius = radius
+        self.bodies: RobotBodies = robot_bodies(robot)
+        capsules = self.bodies.capsules
+        self.body_names = tuple(c.name for c in capsules)
+        self._groups = np.array([c.group for c in capsules], dtype=np.int64)
+        self.solids, self.solid_names = _solid_rows(radius, inlets, scene, self.bodies.rail)
+        self._pairs = self._build_pairs()
+        self._frame_ids = np.array([model.getFrameId(c.frame) for c in capsules])
+        nv = model.nv
+        if settings.joint_acceleration is not None:
+            acceleration = np.array(settings.joint_acceleration, dtype=float)
+            if acceleration.shape != (nv,):
+                raise ParameterError(
+                    f"joint_acceleration must have {nv} values, got {acceleration.size}"
+                )
+        else:
+            acceleration = model.velocityLimit / settings.acceleration_time
+        acceleration.flags.writeable = False
+        self.joint_acceleration = acceleration
+        self._data = data
+        self._live = placement_table(data)  # None: the placements are copied each step
+        self._copy = np.zeros((self._frame_ids.size, 12))
+        p = self._pairs
+        total = p.kinds.size
+        # what the compiled check reads (fixed) and writes (buffers) every step
+        self._static = (
+            np.array([[*c.a, *c.b, c.radius] for c in capsules]).reshape(-1, 7),
+            self.solids, p.kinds, p.first, p.second, p.allowance, p.groups,
+            support_mask(model, [int(i) for i in self._frame_ids]), acceleration,
+            np.array([settings.influence, settings.approach_speed, FAR]),
+        )  # fmt: skip
+        self._buffers = (
+            np.zeros(total), np.zeros((total, 6)), np.zeros((total, 3)), np.zeros((total, nv)),
+            np.zeros(total), np.zeros(total, dtype=np.int64), np.zeros(len(GROUPS)),
+        )  # fmt: skip
+
+    def _build_pairs(self) -> _Pairs:
+        s = self.settings
+        pipe_allowance = s.pipe_tolerance * self.radius + s.weld_cap
+        probe = GROUPS.index("probe")
+        rail = len(self.solid_names) - 1 if self.bodies.rail is not None else -1
+        rows: list[tuple[int, int, int, float, int, str]] = []  # kind, first, second, ...
+        for k, capsule in enumerate(self.bodies.capsules):
+            base = s.clearance[capsule.group]
+            for j, solid in enumerate(self.solid_names):
+                if j == rail or (j == 0 and capsule.name in ON_PIPE_LINKS):
+                    continue
+                if j == 0:
+                    d_s = s.probe_contact if capsule.group == probe else base + pipe_allowance
+                else:
+                    d_s = base
+                rows.append((_SOLID, k, j, d_s, capsule.group, f"{capsule.name} - {solid}"))
+        for k in self.bodies.rail_pairs:
+            k = int(k)
+            name = f"{self.body_names[k]} - rail"
+            rows.append((_SOLID, k, rail, s.self_clearance, int(self._groups[k]), name))
+        for i, j in self.bodies.pairs:
+            i, j = int(i), int(j)
+            group = int(min(self._groups[i], self._groups[j]))
+            name = f"{self.body_names[i]} - {self.body_names[j]}"
+            rows.append((_BODY, i, j, s.self_clearance, group, name))
+        kinds, first, second, allowance, groups, names = zip(*rows, strict=True)
+        return _Pairs(
+            np.array(kinds, dtype=np.int64),
+            np.array(first, dtype=np.int64),
+            np.array(second, dtype=np.int64),
+            np.array(allowance, dtype=float),
+            np.array(groups, dtype=np.int64),
+            names,
+        )
+
+    @property
+    def pair_names(self) -> tuple[str, ...]:
+        """ "body - other" of every checked pair (a body against a solid or another body)."""
+        return self._pairs.names
+
+    def allowances(self) -> np.ndarray:
+        """The static part of d_s (pairs,) [m] of every pair (no stopping distance)."""
+        return self._pairs.allowance.copy()
+
+    def _table(self) -> tuple[np.ndarray, np.ndarray]:
+        """The placement table of the bodies' frames and their rows in it: ``data.oMf``
+        read in place where Pinocchio's layout allows, else copied now."""
+        if self._live is not None:
+            return self._live, self._frame_ids
+        for k, i in enumerate(self._frame_ids):
+            m = self._data.oMf[int(i)]
+            self._copy[k, :9], self._copy[k, 9:] = m.rotation.ravel(order="F"), m.translation
+        return self._copy, _ROWS[: self._frame_ids.size]
+
+    def distances(self) -> np.ndarray:
+        """Signed distances (pairs,) [m] of every pair (:attr:`pair_names`), all exact, at the
+        configuration of the controller's ``data`` (after a forward-kinematics pass)."""
+        table, rows = self._table()
+        distances, witness, normals = self._buffers[:3]
+        _pair_distances(table, rows, *self._static[:6], np.inf, distances, witness, normals)
+        return distances.copy()
+
+    def group_clearance(self, distances: np.ndarray) -> GroupClearance:
+        """The smallest of ``distances`` (pairs,) in each body group."""
+        out = [math.inf] * len(GROUPS)
+        for d, g in zip(distances, self._pairs.groups, strict=True):
+            out[g] = min(out[g], float(d))
+        return GroupClearance(*out)
+
+    def constrain(
+        self,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        previous_qdot: np.ndarray,
+        dt: float,
+        jac: np.ndarray,
+        free: np.ndarray,
+        limits: np.ndarray,
+    ) -> tuple[np.ndarray, SafetyReport]:
+        """The planned ``qdot`` (n,) [rad/s] made safe (module doc, steps 1-4) and the report.
+        The controller's ``data`` holds the kinematics at ``q``; ``previous_qdot`` (n,) the
+        velocity the robot has (a (0,) array: unknown, a new start); ``jac`` (m, n) the task
+        Jacobian, ``free`` (n,) the joints the solve could move, ``limits`` the lower, upper
+        and velocity limits (3, n). Returns ``qdot`` itself when it is safe as planned."""
+        table, rows = self._table()
+        count, closest, violated = _check(
+            table, rows, self._data.J, qdot, previous_qdot, dt, *self._static, *self._buffers
+        )
+        distances, group_min = self._buffers[0], self._buffers[6]
+        clearance = GroupClearance(float(group_min[0]), float(group_min[1]), float(group_min[2]))
+        name, nearest = self._pairs.names[closest], float(distances[closest])
+        if not violated:
+            return qdot, SafetyReport(1.0, False, "", name, nearest, clearance)
+        A, bound, active = self._buffers[3][:count], self._buffers[4][:count], self._buffers[5]
+        safe, scale, binding = _resolve(qdot, jac, free, A, bound, q, limits, dt)
+        reason = ""
+        if scale < 1.0:
+            k = int(active[binding])
+            reason = f"{self._pairs.names[k]} {1000.0 * distances[k]:.1f} mm"
+        return safe, SafetyReport(scale, scale == 0.0, reason, name, nearest, clearance)
+
+    def limit_acceleration(
+        self, qdot: np.ndarray, previous_qdot: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, bool]:
+        """``qdot`` with its change from ``previous_qdot`` (a (0,) array: unknown) shortened,
+        direction kept, to the joint acceleration limits over ``dt``; whether it was."""
+        excess = _excess(qdot, previous_qdot, self.joint_acceleration, dt)
+        if excess <= 1.0:
+            return qdot, False
+        return previous_qdot + (qdot - previous_qdot) / excess, True
+
+
+#: Pair kinds: a body against a solid, or two bodies.
+_SOLID, _BODY = 0, 1
+_ROWS = np.arange(1024)
+
+
+@njit(cache=True)
+def _excess(qdot, previous, acceleration, dt):  # pragma: no cover - compiled
+    """max |qdot - previous| / (acceleration dt), 0 for an unknown ``previous`` ((0,))."""
+    if previous.size == 0:
+        return 0.0
+    worst = 0.0
+    for i in range(qdot.size):
+        worst = max(worst, abs(qdot[i] - previous[i]) / (acceleration[i] * dt))
+    return worst
+
+
+def _null_projector(jac: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """The null-space projector N = F - J_f^T (J_f J_f^T)^+ J_f (n, n) of the task Jacobian
+    ``jac`` (m, n) over the ``free`` joints (F = diag(free), J_f = J F): J N = 0, and N v
+    is the least change in the null space (unweighted, like the objective's null-space
+    term: the joint weights shape the task motion only)."""
+    f = free.astype(float)
+    jf = jac * f
+    inverse = np.linalg.pinv(jf @ jf.T, rcond=1e-10, hermitian=True)
+    return np.diag(f) - jf.T @ inverse @ jf
+
+
+def _feasible(qdot, A, bound, q, limits, dt) -> bool:
+    """qdot meets the dampers and the velocity limits and keeps q within its limits."""
+    lower, upper, vmax = limits
+    if A.shape[0] and np.any(A @ qdot < bound - RATE_TOLERANCE):
+        return False
+    if np.any(np.abs(qdot) > vmax * (1 + 1e-9)):
+        return False
+    step = q + qdot * dt
+    return not (np.any(step > upper + 1e-12) or np.any(step < lower - 1e-12))
+
+
+def _null_fix(qdot, N, A, bound):
+    """qdot + delta with delta the least change in the null space (delta = N y) that meets
+    every damper A (qdot + delta) >= bound (:func:`_least_change`), or None."""
+    G = A @ N
+    delta = _least_change(G, bound - A @ qdot)
+    current = qdot + N @ delta
+    if np.any(A @ current < bound - 1e-7):
+        return None
+    return current
+
+
+@njit(cache=True)
+def _least_change(G, need):  # pragma: no cover - compiled
+    """The least-norm y (n,) with G y >= need (k,), by Hildreth's dual coordinate ascent
+    (converges for any consistent set, redundant rows included); stops when no row is
+    violated by more than 1e-10 or after 500 sweeps (the caller checks the result)."""
+    k, n = G.shape
+    lam = np.zeros(k)
+    y = np.zeros(n)
+    norms = np.empty(k)
+    for i in range(k):
+        norms[i] = G[i] @ G[i]
+    for _ in range(500):
+        worst = 0.0
+        for i in range(k):
+            if norms[i] < 1e-18:
+                continue
+            gap = need[i] - G[i] @ y
+            step = max(-lam[i], gap / norms[i])
+            if step != 0.0:
+                lam[i] += step
+                y += step * G[i]
+            worst = max(worst, gap)
+        if worst < 1e-10:
+            break
+    return y
+
+
+def _resolve(qdot, jac, free, A, bound, q, limits, dt):
+    """(safe qdot, task scale s, index of the binding damper): the least null-space change
+    of the planned qdot, then of its task part alone (the objective's null-space motion
+    dropped), then the largest share s in [0, 1] of the task part that the null space can
+    make safe (bisection), then the task part alone scaled to the dampers, then a halt."""
+    N = _null_projector(jac, free)
+    task = qdot - N @ qdot
+    binding = int(np.argmin(A @ qdot - bound))
+
+    def attempt(base):
+        candidate = _null_fix(base, N, A, bound)
+        ok = candidate is not None and _feasible(candidate, A, bound, q, limits, dt)
+        return candidate if ok else None
+
+    for base in (qdot, task):
+        best = attempt(base)
+        if best is not None:
+            return best, 1.0, -1
+    best, lo, hi = attempt(0.0 * task), 0.0, 1.0
+    if best is not None:
+        while hi - lo > 1e-3:
+            middle = 0.5 * (lo + hi)
+            candidate = attempt(middle * task)
+            if candidate is None:
+                hi = middle
+            else:
+                best, lo = candidate, middle
+        return best, lo, binding
+    scale = 1.0  # the null space cannot keep clear: the task motion alone, scaled
+    for rate, need in zip(A @ task, bound, strict=True):
+        if rate < need - RATE_TOLERANCE:
+            scale = min(scale, need / rate) if rate < 0.0 else 0.0
+    scale = max(scale, 0.0)
+    if _feasible(scale * task, A, bound, q, limits, dt):
+        return scale * task, scale, binding
+    return np.zeros_like(qdot), 0.0, binding
+
+
+@njit(cache=True)
+def _pair_distances(
+    table, rows, ends, solids, kinds, first, second, allowance, far, distances, witness,
+    normals,
+):  # fmt: skip  # pragma: no cover - compiled
+    """Writes the distance (pairs,), the witness points on the first and second body
+    (pairs, 6) and the normal (pairs, 3) of every pair. The bodies (B, 7: a, b, radius in
+    their frame) are placed by the rows ``rows`` of the placement ``table`` (K, 12)
+    [rotation column-major, translation]. A pair farther than ``far`` beyond its
+    ``allowance`` by the bound of its bounding spheres keeps that bound (a lower bound,
+    with no witness)."""
+    count = ends.shape[0]
+    a, b = np.empty((count, 3)), np.empty((count, 3))
+    reach = np.empty(count)  # radius of each capsule's bounding sphere
+    for k in range(count):
+        placement = table[rows[k]]
+        half = 0.0
+        for i in range(3):
+            a[k, i] = b[k, i] = placement[9 + i]
+            for j in range(3):
+                a[k, i] += placement[3 * j + i] * ends[k, j]
+                b[k, i] += placement[3 * j + i] * ends[k, 3 + j]
+            half += (b[k, i] - a[k, i]) ** 2
+        reach[k] = 0.5 * math.sqrt(half) + ends[k, 6]
+    for p in range(kinds.size):
+        i, j = first[p], second[p]
+        if kinds[p] == _SOLID:
+            row = solids[j]
+            if int(row[0]) != PIPE:
+                x = 0.5 * (a[i, 0] + b[i, 0])
+                y = 0.5 * (a[i, 1] + b[i, 1])
+                z = 0.5 * (a[i, 2] + b[i, 2])
+                bound = solid_value(row, x, y, z) - reach[i]
+                if bound > allowance[p] + far:
+                    distances[p] = bound
+                    continue
+            distances[p] = capsule_solid(row, a[i], b[i], ends[i, 6], witness[p, :3], normals[p])
+        else:
+            gap = 0.0  # of the bounding spheres
+            for c in range(3):
+                gap += (a[i, c] + b[i, c] - a[j, c] - b[j, c]) ** 2
+            gap = 0.5 * math.sqrt(gap) - reach[i] - reach[j]
+            if gap > allowance[p] + far:
+                distances[p] = gap
+                continue
+            distances[p] = capsule_capsule(
+                a[i], b[i], ends[i, 6], a[j], b[j], ends[j, 6], witness[p, :3], witness[p, 3:],
+                normals[p],
+            )  # fmt: skip
+
+
+@njit(cache=True)
+def _check(
+    table, rows, joint_jacobians, qdot, previous_qdot, dt, ends, solids, kinds, first, second,
+    allowance, groups, support, acceleration, params, distances, witness, normals, A, bound,
+    active, group_min,
+):  # fmt: skip  # pragma: no cover - compiled
+    """The velocity dampers of one step (module doc, steps 1-3), written into the buffers:
+    the distances, rows A (k, n) and bounds (k,) of the dampers within the influence zone
+    (``params`` = influence, approach speed, far) and their pair indices ``active``, the
+    smallest distance per group. d_s = ``allowance`` + the approach speed at
+    ``previous_qdot`` ((0,): unknown) times (T / 2 + dt), T the stopping time within the
+    joint ``acceleration`` limits. Returns k, the pair with the smallest distance beyond
+    its allowance and whether ``qdot`` violates a damper."""
+    influence, approach_speed, far = params[0], params[1], params[2]
+    _pair_distances(
+        table, rows, ends, solids, kinds, first, second, allowance, influence + far,
+        distances, witness, normals,
+    )  # fmt: skip
+    n = joint_jacobians.shape[1]
+    moving = previous_qdot.size > 0
+    stop_time = dt
+    if moving:
+        for col in range(n):
+            stop_time = max(stop_time, 0.5 * abs(previous_qdot[col]) / acceleration[col] + dt)
+    count, closest, closest_gap, violated = 0, 0, np.inf, False
+    group_min[:] = np.inf
+    for p in range(kinds.size):
+        d = distances[p]
+        group_min[groups[p]] = min(group_min[groups[p]], d)
+        if d - allowance[p] < closest_gap:
+            closest, closest_gap = p, d - allowance[p]
+        if d - allowance[p] >= influence + far:
+            continue
+        row = A[count]
+        row[:] = 0.0
+        i = first[p]
+        point_rate_row(joint_jacobians, support[i], witness[p, :3], normals[p], row, 1.0)
+        if kinds[p] == _BODY:
+            point_rate_row(
+                joint_jacobians, support[second[p]], witness[p, 3:], normals[p], row, -1.0
+            )
+        d_s, rate, planned = allowance[p], 0.0, 0.0
+        for col in range(n):
+            planned += row[col] * qdot[col]
+            if moving:
+                rate += row[col] * previous_qdot[col]
+        d_s += max(-rate, 0.0) * stop_time
+        gap = d - d_s
+        if gap >= influence:
+            continue
+        bound[count] = -approach_speed * max(gap, 0.0) / influence
+        violated |= planned < bound[count] - RATE_TOLERANCE
+        active[count] = p
+        count += 1
+    return count, closest, violated
