@@ -65,6 +65,9 @@ from robin_pin.tasks import (
     developed_view_stack,
 )
 
+#: |tilt| [rad] beyond which the task frame's heading alpha is flagged as ill-defined (its
+#: axis is within 10 deg of the surface normal; at 90 deg alpha is undefined).
+TILT_SINGULAR = math.radians(80.0)
 #: Joint weight of the rail (joint_1 of a robot with the rail ring dh_0) in the weighted
 #: least-norm inverse (the other joints weigh 1): the rail does the circumferential work.
 RAIL_WEIGHT = 1e-3
@@ -217,6 +220,19 @@ class JogController:
     (m_i, h_i the middle and half range of joint i) to w in the null space (0: off, as in the
     report; useful for long paths that would park a joint on its limit); ``guard`` checks
     each planned step and may slow or halt it (:class:`Guard`).
+
+    Beyond the report (issue 11): ``safety`` the 3D safety layer's settings
+    (:class:`robin_pin.safety.SafetySettings`, on by default; None switches it off), which
+    keeps every body of the robot out of the pipe, the inlets (each obstacle stands for an
+    inlet of its ``height``) and the ``scene`` obstacles (:mod:`robin_pin.scene`) and limits
+    the joint accelerations; ``joint_weights`` (n,) of the weighted least-norm task inverse
+    (default: 1, the rail :data:`RAIL_WEIGHT`, so that the rail does the circumferential
+    work); ``link_heights`` the w4 term of the links' heights in w (False: the report's w);
+    ``task_limits`` {label: (lower, upper)} bounds of task coordinates (e.g. ``{"ee.z": (0.1,
+    0.8)}``): a command that would take a coordinate past its bound is stopped there and the
+    step says so (:attr:`robin_pin.safety_report.SafetyReport.task_limited`). The default
+    task is l, z, h, alpha and tilt of ``frame``; ``step`` takes the report's four-entry
+    command too (tilt held).
     """
 
     # the settings a user may change between steps, checked as in the constructor
@@ -253,6 +269,8 @@ class JogController:
         scene: Sequence[Box | Cylinder] = (),
         safety: SafetySettings | None = SafetySettings(),  # noqa: B008 - frozen
         joint_weights: Sequence[float] | None = None,
+        link_heights: bool = True,
+        task_limits: dict[str, tuple[float, float]] | None = None,
     ) -> None:
         model = robot.model if isinstance(robot, pin.RobotWrapper) else robot
         if not isinstance(model, pin.Model):
@@ -308,6 +326,7 @@ class JogController:
             height_weights=height_weights,
             obstacle_weights=obstacle_weights,
             margin=margin,
+            link_heights=link_heights,
         )
         self.optimize, self.corrector = optimize, corrector
         self.null_space_gain, self.feedback_gain = null_space_gain, feedback_gain
@@ -316,6 +335,7 @@ class JogController:
         if guard is not None and not callable(getattr(guard, "check", None)):
             raise ParameterError(f"guard must have a check(q, q_next) method, got {guard!r}")
         self.guard = guard
+        self._task_limits = self._checked_limits(task_limits or {})
         joint_names = list(model.names)[1:]
         self.joint_names = tuple(joint_names)
         self._locked = np.zeros(model.nv, dtype=bool)
@@ -345,6 +365,8 @@ class JogController:
         self.labels = tuple(label for task in self.tasks for label in task.labels)
         self.dim = len(self.labels)
         self._report_form = len(self.tasks) == 1 and self.labels[-1].endswith(".tilt")
+        tilts = [k for k, label in enumerate(self.labels) if label.endswith(".tilt")]
+        self._tilt = tilts[0] if tilts else None
         self._bounds = np.cumsum([len(task.labels) for task in self.tasks])[:-1]
         lower, upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
         velocity = model.velocityLimit.copy()
@@ -428,6 +450,7 @@ class JogController:
         self._previous: np.ndarray | list[np.ndarray] | None = None
         self._last_q: np.ndarray | None = None
         self._last_qdot: np.ndarray | None = None
+        self._last_x: np.ndarray | None = None
         self._jogged = self._kept[2]
         self._jogged[:] = False
 
@@ -558,10 +581,18 @@ class JogController:
             dt = real("dt", dt, positive=True)
         plan = self._plan if self._stack is None else self._plan_developed_view
         previous_qdot = self._continued_velocity(q, dt)
+        xdot, task_limited = self._limit_command(xdot, dt)
         q, states, x, error, jac, solution = plan(q, xdot, dt, target)
         safety = None
         if self._safety is not None:  # data holds the kinematics at q
             solution, safety = self._make_safe(q, jac, solution, previous_qdot, dt)
+            if task_limited or (self._tilt is not None and abs(x[self._tilt]) > TILT_SINGULAR):
+                safety = safety._replace(
+                    task_limited=task_limited + safety.task_limited,
+                    heading_singular=self._tilt is not None and abs(x[self._tilt]) > TILT_SINGULAR,
+                )
+        if self._task_limits is not None:
+            self._last_x = x + solution.promised
         degenerate = bool(self._degenerable) and any(t.degenerate for t in self._degenerable)
         if self.corrector and solution.movable:  # else every joint is stopped or locked
             q_next, qdot = self._correct(q, jac, states, solution, dt)
@@ -603,6 +634,45 @@ class JogController:
             report,
             safety,
         )
+
+    def _checked_limits(self, limits: dict[str, tuple[float, float]]) -> np.ndarray | None:
+        """``task_limits`` as bounds (2, dim), or None without any."""
+        if not isinstance(limits, dict):
+            raise ParameterError(
+                f"task_limits must be a dict {{label: (lower, upper)}}, got {limits!r}"
+            )
+        if not limits:
+            return None
+        bounds = np.array([[-math.inf] * self.dim, [math.inf] * self.dim])
+        for label, pair in limits.items():
+            if label not in self.labels:
+                raise ParameterError(
+                    f"task_limits: unknown coordinate {label!r}; coordinates: "
+                    f"{', '.join(self.labels)}"
+                )
+            if not isinstance(pair, Sequence) or len(pair) != 2:
+                raise ParameterError(f"task_limits[{label!r}] must be (lower, upper), got {pair!r}")
+            lower, upper = (real(f"task_limits[{label!r}]", v) for v in pair)
+            if lower >= upper:
+                raise ParameterError(
+                    f"task_limits[{label!r}]: lower {lower!r} must be below upper {upper!r}"
+                )
+            bounds[:, self.labels.index(label)] = lower, upper
+        return bounds
+
+    def _limit_command(self, xdot: np.ndarray, dt: float) -> tuple[np.ndarray, tuple[str, ...]]:
+        """``xdot`` with the coordinates that would pass a task limit in this step stopped at
+        it (from the last step's state and command), and their labels."""
+        if self._task_limits is None or self._last_x is None:
+            return xdot, ()
+        x = self._last_x
+        lower, upper = self._task_limits
+        low, high = (lower - x) / dt, (upper - x) / dt
+        limited = (xdot < np.minimum(low, 0.0)) | (xdot > np.maximum(high, 0.0))
+        if not limited.any():
+            return xdot, ()
+        xdot = np.where(limited, np.clip(xdot, np.minimum(low, 0.0), np.maximum(high, 0.0)), xdot)
+        return xdot, tuple(self.labels[i] for i in np.flatnonzero(limited))
 
     def _command(self, values: object, name: str) -> np.ndarray:
         """A command or target (dim,) as a kernel vector; for the default task (l, z, h,
@@ -856,8 +926,8 @@ def _check_inputs(q, xdot, tolerance, last, joints, dt):  # pragma: no cover - c
 def _developed_view_step(
     q, xdot, dt, last, tracking, target, held, feedback_gain, gain, centring_gain, threshold,
     max_damping, reference, previous, jogged, joint_jacobians, support, table, rows, slots,
-    kinds, radii, first_point, radius, h_star, k2, obstacles, weight, report_form, joints,
-    locked, out_jac, out_limited, out_free, out_inverse, out_promised, out_qdot,
+    kinds, radii, first_point, radius, h_star, k2, obstacles, weight, report_form, link_scale,
+    joints, locked, out_jac, out_limited, out_free, out_inverse, out_promised, out_qdot,
 ):  # fmt: skip  # pragma: no cover - compiled
     """:meth:`JogController._plan` for a stack of developed-view tasks (see
     :func:`robin_pin.tasks.developed_view_stack` for the task arrays), reading the frames
@@ -909,7 +979,7 @@ def _developed_view_step(
     if gain > 0.0 and first_point < rows.size:
         terms = objective_kernel(
             origins[first_point:], jacobians[first_point:], radius, h_star, k2, obstacles,
-            weight, report_form,
+            weight, report_form, link_scale,
         )  # fmt: skip
         if terms[1] < SINGULAR_TOLERANCE:  # a point on the pipe axis
             return (_POINT_ON_AXIS, *failed)

@@ -8,9 +8,12 @@ is
 - ``w1_j = sum_i 1/2 w_j k1_i (|S_j - P_i|^2 - r_j^2)``, for points inside  (eq. 25)
 - ``w3_j = sum_i 1/2 w_j k1_i (D_ij^2 - r_j^2)``, for links P_i P_{i+1}     (eq. 27)
   whose closest point to S_j lies on the segment (0 <= k <= 1) and inside
+- ``w4 = -sum_i 1/2 k2_i min(hl_i - h*, 0)^2``, hl_i the lowest height above the pipe of
+  the straight link P_i P_{i+1} in 3D (this project's addition: two points at h* can have
+  the link between them cut through the pipe)
 
-``w = sum_j (w1_j + w3_j) + w2`` (eq. 30). ``margin=0`` is the report's form exactly: a
-term is zero until the point is inside, and its gradient jumps there (the JOG chatters on
+``w = sum_j (w1_j + w3_j) + w2 + w4`` (eq. 30, plus w4). ``margin=0`` is the report's form
+exactly: a term is zero until the point is inside, and its gradient jumps there (the JOG chatters on
 the circle). With ``margin`` m > 0 a term starts m before contact, at d = r_m = r_j + m,
 and is C1 there: ``(d^2 - r_j^2)`` is replaced by ``-(r_m^2 - d^2)^2 / (r_m^2 - r_j^2)``,
 zero with zero slope at d = r_m and, at contact (d = r_j), equal to r_j^2 - r_m^2 with
@@ -25,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
@@ -76,10 +79,11 @@ class InletObstacle(CircularObstacle):
 class ObjectiveTerms:
     """The parts of w(q) at one configuration.
 
-    ``w1``, ``w3``: per obstacle (m,); ``w2``: scalar; ``value`` = w (eq. 30);
+    ``w1``, ``w3``: per obstacle (m,); ``w2``, ``w4``: scalars; ``value`` = w (eq. 30);
     ``point_clearance`` (P, m) and ``link_clearance`` (P - 1, m): distance [m] in the
     developed view from each point / link to each obstacle circle (negative inside);
-    ``heights`` (P,): h_i [m]; ``points`` (P, 3): (l, z, h) with l in (-pi R, pi R].
+    ``heights`` (P,): h_i [m]; ``points`` (P, 3): (l, z, h) with l in (-pi R, pi R];
+    ``link_heights`` (P - 1,): the lowest height of each link above the pipe [m].
     """
 
     value: float
@@ -90,6 +94,8 @@ class ObjectiveTerms:
     heights: np.ndarray
     point_clearance: np.ndarray
     link_clearance: np.ndarray
+    w4: float = 0.0
+    link_heights: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def min_clearance(self) -> float:
@@ -116,7 +122,8 @@ class Objective:
 
     Parameters: pipe ``radius`` R [m], ``obstacles``, ``h_star`` h* [m], per-point weights
     ``height_weights`` k2_i and ``obstacle_weights`` k1_i (link i uses k1_i), ``margin`` [m]
-    (0: the report's terms exactly; see the module docstring).
+    (0: the report's terms exactly; see the module docstring); ``link_heights``: the w4
+    term of the links' heights (False: the report's w exactly).
     """
 
     def __init__(
@@ -128,8 +135,12 @@ class Objective:
         height_weights: float | Sequence[float] = 1.0,
         obstacle_weights: float | Sequence[float] = 1.0,
         margin: float = 0.02,
+        link_heights: bool = True,
     ) -> None:
         self.radius = check_radius(radius)
+        if not isinstance(link_heights, bool | np.bool_):
+            raise ParameterError(f"link_heights must be True or False, got {link_heights!r}")
+        self.link_heights = bool(link_heights)
         self.margin = margin = real("margin", margin, non_negative=True)
         if isinstance(obstacles, CircularObstacle | str) or not isinstance(obstacles, Iterable):
             raise ParameterError(
@@ -176,6 +187,7 @@ class Objective:
             self._table,
             self._weight,
             self.margin == 0.0,
+            1.0 if self.link_heights else 0.0,
         )
 
     def _evaluate(self, origins: np.ndarray, linear_jacobians: np.ndarray | None = None):
@@ -196,20 +208,21 @@ class Objective:
                 raise ConfigurationError(
                     f"linear_jacobians must be finite, shape ({count}, 3, n), got shape {jac.shape}"
                 )
-        points, rho_min, w1, w2, w3, d2, grad = objective_kernel(
-            origins, jac, *self.kernel_arguments
-        )
+        result = objective_kernel(origins, jac, *self.kernel_arguments)
+        points, rho_min, w1, w2, w3, d2, grad, w4, link_heights = result
         if rho_min < SINGULAR_TOLERANCE:
             point_coordinates(origins, self.radius)  # raises SingularityError naming the point
-        return points, w2, w1, w3, grad, d2
+        return points, w2, w1, w3, grad, d2, w4, link_heights
 
     def terms(self, origins: np.ndarray) -> ObjectiveTerms:
         """The value and parts of w for points with ``origins`` (P, 3) in frame 0 [m]."""
-        points, w2, w1, w3, _, d2 = self._evaluate(origins)
+        points, w2, w1, w3, _, d2, w4, link_heights = self._evaluate(origins)
         clearance = (np.sqrt(d2) - self._radii[:, None]).T  # (2 P - 1, m)
         count = len(points)
         return ObjectiveTerms(
-            value=float(w2 + w1.sum() + w3.sum()),
+            value=float(w2 + w1.sum() + w3.sum() + w4),
+            w4=float(w4),
+            link_heights=link_heights,
             w1=w1,
             w2=w2,
             w3=w3,
@@ -234,13 +247,15 @@ _NO_JACOBIAN = np.zeros((0, 3, 0))
 
 @njit(cache=True)
 def objective_kernel(
-    origins, jac, radius, h_star, k2, obstacles, weight, report_form
+    origins, jac, radius, h_star, k2, obstacles, weight, report_form, link_scale
 ):  # pragma: no cover - compiled
     """The points' (l, z, h) (P, 3), their smallest distance from the pipe axis [m], w1,
     w2, w3, the squared distances and dw/dq (eq. 23-30) in one pass over the P ``origins``
     (P, 3), P - 1 links and m obstacles; ``jac`` (P, 3 or 6, n) the points' frame Jacobians
     in frame 0 (only the linear rows 0-2 are read) or (0, 3, 0) for no gradient; the other
-    arguments are :attr:`Objective.kernel_arguments`.
+    arguments are :attr:`Objective.kernel_arguments` (``link_scale`` 1 or 0 switches w4);
+    returns also w4 and the links' lowest
+    heights (P - 1,) [m].
     The penalty f of d^2 is d^2 - r^2 (report_form) or -(r_m^2 - d^2)^2 / (r_m^2 - r^2);
     for an ``inlet`` obstacle d^2 is s^2, the squared distance from the branch axis."""
     count = origins.shape[0]
@@ -307,6 +322,23 @@ def objective_kernel(
                 dw[a + 1, 1] += c * kc * cz
     n = jac.shape[2]
     grad = np.zeros(n)
+    w4, link_heights = 0.0, np.empty(max(count - 1, 0))
+    for i in range(count - 1):  # w4: the lowest point of link i, closed form (|xy| convex)
+        ax, ay = origins[i, 0], origins[i, 1]
+        vx, vy = origins[i + 1, 0] - ax, origins[i + 1, 1] - ay
+        v2 = vx * vx + vy * vy
+        t = min(max(-(ax * vx + ay * vy) / v2, 0.0), 1.0) if v2 > 0.0 else 0.0
+        px, py = ax + t * vx, ay + t * vy
+        rho_link = math.sqrt(px * px + py * py)
+        link_heights[i] = rho_link - radius
+        low = min(link_heights[i] - h_star, 0.0)
+        if low == 0.0 or rho_link < SINGULAR_TOLERANCE or link_scale == 0.0:
+            continue
+        w4 -= 0.5 * link_scale * k2[i] * low * low
+        c = -link_scale * k2[i] * low / rho_link  # dw4 / d(point), along the radial direction
+        for col in range(n):
+            for end, share in ((i, 1.0 - t), (i + 1, t)):
+                grad[col] += c * share * (px * jac[end, 0, col] + py * jac[end, 1, col])
     rho_min = rho.min() if count else math.inf
     if rho_min < SINGULAR_TOLERANCE:  # a point on the pipe axis: no gradient (the caller raises)
         n = 0
@@ -316,7 +348,7 @@ def objective_kernel(
         cx, cy, cz = x * gh - y * gl, y * gh + x * gl, dw[i, 1]
         for col in range(n):
             grad[col] += cx * jac[i, 0, col] + cy * jac[i, 1, col] + cz * jac[i, 2, col]
-    return points, rho_min, w1, w2, w3, d2, grad
+    return points, rho_min, w1, w2, w3, d2, grad, w4, link_heights
 
 
 @njit(cache=True)
