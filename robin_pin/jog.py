@@ -283,18 +283,6 @@ class JogController:
         self.model = model
         self.data = model.createData()
         self.radius = check_radius(pipe_radius)
-        self._safety: SafetyLayer | None = None
-        if safety is not None:
-            if not isinstance(robot, pin.RobotWrapper):
-                raise ParameterError(
-                    "the 3D safety layer needs the robot's collision bodies: pass a "
-                    "pin.RobotWrapper with a collision model (robin_pin.load), or safety=None"
-                )
-            self._safety = SafetyLayer(
-                robot, model, self.data, self.radius, obstacles, scene, safety
-            )
-        elif scene:
-            raise ParameterError("scene obstacles need the 3D safety layer (safety=None given)")
         built_for = getattr(robot, "pipe_radius", None)  # robin_pin.load records it
         if built_for is not None and not math.isclose(built_for, self.radius, rel_tol=1e-12):
             raise ParameterError(
@@ -328,6 +316,18 @@ class JogController:
             margin=margin,
             link_heights=link_heights,
         )
+        self._safety: SafetyLayer | None = None
+        if safety is not None:
+            if not isinstance(robot, pin.RobotWrapper):
+                raise ParameterError(
+                    "the 3D safety layer needs the robot's collision bodies: pass a "
+                    "pin.RobotWrapper with a collision model (robin_pin.load), or safety=None"
+                )
+            self._safety = SafetyLayer(
+                robot, model, self.data, self.radius, self._objective.obstacles, scene, safety
+            )
+        elif scene:
+            raise ParameterError("scene obstacles need the 3D safety layer (safety=None given)")
         self.optimize, self.corrector = optimize, corrector
         self.null_space_gain, self.feedback_gain = null_space_gain, feedback_gain
         self.damping_threshold, self.max_damping = damping_threshold, max_damping
@@ -520,14 +520,18 @@ class JogController:
         return [stacked] if len(self.tasks) == 1 else np.split(stacked, self._bounds)
 
     def task_coordinates(self, q: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:
-        """The stacked task coordinates at ``q``, shape ``(dim,)``; l in (-pi R, pi R], or
-        unwrapped to within pi R of ``previous`` (dim,) when given."""
+        """The stacked task states at ``q``, as :attr:`JogStep.x` (the coordinates (dim,)
+        for developed-view tasks; [O, x_6] (6,) for a MovingFrameTask); l in (-pi R, pi R],
+        or unwrapped to within pi R of ``previous`` (the states at an earlier instant, same
+        shape) when given."""
         pin.framesForwardKinematics(self.model, self.data, self._check_q(q))
+        placements = self._task_frames(False)[0]
+        states = self._measure(placements, [None] * len(self.tasks))
         if previous is None:
-            split = [None] * len(self.tasks)
-        else:
-            split = self._split(check_vector(previous, self.dim, "previous"))
-        return np.concatenate(self._measure(self._task_frames(False)[0], split))
+            return np.concatenate(states)
+        sizes = np.cumsum([state.size for state in states])
+        split = np.split(check_vector(previous, int(sizes[-1]), "previous"), sizes[:-1])
+        return np.concatenate(self._measure(placements, split))
 
     def task_jacobian(self, q: np.ndarray) -> np.ndarray:
         """The stacked task Jacobian at ``q``, shape ``(dim, n)`` (eq. 21 for l, z, h, alpha)."""

@@ -50,7 +50,7 @@ from robin_pin.jog import (
     alternative_controller,
     conventional_controller,
 )
-from robin_pin.runs import Run
+from robin_pin.runs import Run, commanded_states, state_labels, task_states
 from robin_pin.scenario import Scenario
 
 __all__ = [
@@ -518,7 +518,7 @@ class Recorder:
         (measured by the monitor when None), ``sigma_min`` and ``limited`` of its step."""
         if x is None:
             previous = self.rows[-1][2] if self.rows else None
-            x = self.monitor.task_coordinates(q, previous=previous)
+            x = task_states(self.monitor, q, previous)
         row = (t, q.copy(), np.array(x, dtype=float), *_clearances(self.monitor, q))
         self.rows.append((*row, sigma_min, limited))  # one append: safe against Ctrl-C
 
@@ -538,17 +538,15 @@ class Recorder:
             commands = commands[: len(rows)]
         last_sigma = rows[-1][6] if rows else math.nan
         previous = rows[-1][2] if rows else None
-        x_end = self.monitor.task_coordinates(q, previous=previous)
+        x_end = task_states(self.monitor, q, previous)
         rows.append((t, q.copy(), x_end, *_clearances(self.monitor, q), last_sigma, False))
         times, qs, xs, points, links, heights, sigma, limited = (
             list(c) for c in zip(*rows, strict=True)
         )
         x = np.array(xs)
         if commands is not None:
-            steps = np.diff(np.array(times))[:, None] if dt is None else dt
-            rates = np.array(commands, dtype=float).reshape(len(commands), x.shape[1])
-            integral = np.vstack([np.zeros(x.shape[1]), np.cumsum(rates * steps, 0)])
-            commanded = x[0] + integral
+            steps = np.diff(np.array(times)) if dt is None else dt
+            commanded = commanded_states(self.monitor, x[0], commands, steps)
         else:
             commanded = np.full_like(x, math.nan)
         return Run(
@@ -556,7 +554,7 @@ class Recorder:
             q=np.array(qs),
             x=x,
             commanded=commanded,
-            labels=self.monitor.labels,
+            labels=state_labels(self.monitor),
             point_clearance=np.array(points),
             link_clearance=np.array(links),
             height_error=np.array(heights),

@@ -12,17 +12,24 @@ import pinocchio as pin
 
 from robin_pin.jog import JogController
 from robin_pin.scenario import Scenario
+from robin_pin.tasks import MovingFrameTask, moving_frame
+
+#: Names of the state of a :class:`MovingFrameTask` after its frame: the tool position O
+#: and its jogged axis (x_6), both in frame b.
+MOVING_FRAME_STATE = ("x", "y", "z", "axis_x", "axis_y", "axis_z")
 
 
 @dataclass(frozen=True)
 class Run:
     """A played JOG script, one row per control instant (T rows).
 
-    ``times`` (T,) [s]; ``q`` (T, n) [rad]; ``x`` (T, dim) task coordinates (l unwrapped);
-    ``commanded`` (T, dim) x(0) + the integral of the command; ``labels`` the task
-    coordinates; ``point_clearance``, ``link_clearance`` (T,) smallest developed-view
-    clearance [m] of the extremal points / links to the obstacles (inf without obstacles,
-    nan without extremal points); ``height_error`` (T,) largest |h_i - h*| [m];
+    ``times`` (T,) [s]; ``q`` (T, n) [rad]; ``x`` (T, S) the task states (as
+    :attr:`JogStep.x`: the task coordinates, l unwrapped, for developed-view tasks; the tool
+    position and axis in frame b for the alternative part's task); ``commanded`` (T, S) the
+    states the command leads to from x(0) (:func:`commanded_states`); ``labels`` (S,) their
+    names (:func:`state_labels`); ``point_clearance``, ``link_clearance`` (T,) smallest
+    developed-view clearance [m] of the extremal points / links to the obstacles (inf
+    without obstacles, nan without extremal points); ``height_error`` (T,) largest |h_i - h*| [m];
     ``sigma_min`` (T,); ``limited`` (T,) a velocity or position limit acted.
     """
 
@@ -65,6 +72,96 @@ def _objective_row(controller: JogController, q: np.ndarray) -> tuple[float, flo
     return points, links, float(np.abs(terms.heights - h_star).max())
 
 
+def state_labels(controller: JogController) -> tuple[str, ...]:
+    """Names of the stacked task states of ``controller`` (:attr:`JogStep.x`): its labels
+    for developed-view tasks (one state value per coordinate); ``<frame>.x``, ``.y``, ``.z``,
+    ``.axis_x``, ``.axis_y``, ``.axis_z`` for a :class:`MovingFrameTask`, whose state is
+    the tool position and its jogged axis in frame b (its command is in the moving frame)."""
+    labels: list[str] = []
+    for task in controller.tasks:
+        if isinstance(task, MovingFrameTask):
+            labels += (f"{task.frames[0]}.{name}" for name in MOVING_FRAME_STATE)
+        else:
+            labels += task.labels
+    return tuple(labels)
+
+
+def task_states(
+    controller: JogController, q: np.ndarray, previous: np.ndarray | None = None
+) -> np.ndarray:
+    """The task states (S,) of ``controller`` at ``q``, as :attr:`JogStep.x` gives them, l
+    unwrapped near the ``previous`` states (S,). ``JogController.task_coordinates`` takes a
+    ``previous`` of one value per coordinate (dim,) only: with larger states (a
+    :class:`MovingFrameTask`, which does not use it) it is left out."""
+    if previous is not None and np.shape(previous) != (controller.dim,):
+        previous = None
+    return controller.task_coordinates(q, previous=previous)
+
+
+def _moving_frame_rate(state: np.ndarray, command: np.ndarray) -> np.ndarray:
+    """d/dt of a :class:`MovingFrameTask` state [O, a] under ``command`` [v (3), w (2)] in
+    F_f: O' = R_f v, a' = (R_f [w, 0]) x a."""
+    rotation = moving_frame(state[3:])[0]
+    turn = rotation @ np.array([command[3], command[4], 0.0])
+    return np.concatenate([rotation @ command[:3], np.cross(turn, state[3:])])
+
+
+def _moving_frame_path(start: np.ndarray, commands: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """The states (T, 6) from ``start`` moved by each command (T - 1, 5) in F_f for its
+    step [s] (one Runge-Kutta 4 step each, the axis kept a unit vector)."""
+    out = np.empty((len(commands) + 1, 6))
+    out[0] = state = np.array(start, dtype=float)
+    for k, (command, h) in enumerate(zip(commands, steps, strict=True)):
+        if command.any():
+            k1 = _moving_frame_rate(state, command)
+            k2 = _moving_frame_rate(state + 0.5 * h * k1, command)
+            k3 = _moving_frame_rate(state + 0.5 * h * k2, command)
+            k4 = _moving_frame_rate(state + h * k3, command)
+            state = state + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            state[3:] /= np.linalg.norm(state[3:])
+        out[k + 1] = state
+    return out
+
+
+def commanded_states(
+    controller: JogController,
+    x0: np.ndarray,
+    commands: np.ndarray | list[np.ndarray],
+    dt: float | np.ndarray,
+) -> np.ndarray:
+    """The task states (T, S) that the ``commands`` (T - 1, dim), each held for ``dt`` [s]
+    (one period, or one per command), lead to from the states ``x0`` (S,): x0 plus the
+    integral of the command for developed-view coordinates (and any task whose state has
+    one value per coordinate); for a :class:`MovingFrameTask` the tool moved and turned in
+    the moving frame F_f as commanded (eq. 7-10); nan where the states of ``x0`` do not
+    fit the tasks. A command with fewer than dim values has rate 0 for the coordinates it
+    leaves out (as a controller that takes the report's four coordinates for a task with
+    more: the last ones are held)."""
+    x0 = np.asarray(x0, dtype=float)
+    rates = np.zeros((len(commands), controller.dim))
+    for row, command in zip(rates, commands, strict=True):
+        command = np.ravel(command)
+        row[: command.size] = command  # a shorter command leaves the last coordinates still
+    steps = np.broadcast_to(np.asarray(dt, dtype=float), (len(rates),))
+    out = np.empty((len(rates) + 1, x0.size))
+    column = offset = 0  # of the task's states in x0, of its coordinates in the commands
+    for task in controller.tasks:
+        dim = len(task.labels)
+        size = 6 if isinstance(task, MovingFrameTask) else dim
+        if column + size > x0.size:
+            break
+        start, rate = x0[column : column + size], rates[:, offset : offset + dim]
+        if isinstance(task, MovingFrameTask):
+            part = _moving_frame_path(start, rate, steps)
+        else:
+            part = start + np.vstack([np.zeros(dim), np.cumsum(rate * steps[:, None], axis=0)])
+        out[:, column : column + size] = part
+        column, offset = column + size, offset + dim
+    if column != x0.size:  # states of tasks of unknown size
+        out[:] = np.nan
+    return out
+
+
 def run_scenario(
     scenario: Scenario, optimize: bool = True, robot: pin.RobotWrapper | None = None
 ) -> Run:
@@ -85,19 +182,18 @@ def run_scenario(
         limited.append(step.velocity_limited or step.position_limited)
         q = step.q
         rows_q.append(q)
-    rows_x.append(controller.task_coordinates(q, previous=rows_x[-1] if rows_x else None))
+    rows_x.append(task_states(controller, q, rows_x[-1] if rows_x else None))
     rows_obj.append(_objective_row(controller, q))
     sigma.append(sigma[-1] if sigma else math.nan)
     limited.append(False)
     x = np.array(rows_x)
-    integral = np.vstack([np.zeros(controller.dim), np.cumsum(np.array(commands) * dt, axis=0)])
     obj = np.array(rows_obj)
     return Run(
         times=dt * np.arange(len(rows_q)),
         q=np.array(rows_q),
         x=x,
-        commanded=x[0] + integral,
-        labels=controller.labels,
+        commanded=commanded_states(controller, x[0], commands, dt),
+        labels=state_labels(controller),
         point_clearance=obj[:, 0],
         link_clearance=obj[:, 1],
         height_error=obj[:, 2],

@@ -288,6 +288,21 @@ class SafetyLayer:
         _pair_distances(table, rows, *self._static[:6], np.inf, distances, witness, normals)
         return distances.copy()
 
+    def distances_and_jacobian(self) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distances (pairs,) [m] of every pair, exact, and their Jacobian d/dq
+        (pairs, n) at the configuration of the controller's ``data`` (after
+        ``computeJointJacobians`` and ``updateFramePlacements``): the rows are n . v of the
+        witness points (the damper rows of the step)."""
+        table, rows = self._table()
+        distances, witness, normals = self._buffers[:3]
+        ends, solids, kinds, first, second, allowance = self._static[:6]
+        support = self._static[7]
+        _pair_distances(table, rows, ends, solids, kinds, first, second, allowance, np.inf,
+                        distances, witness, normals)  # fmt: skip
+        jacobian = np.zeros((kinds.size, self._data.J.shape[1]))
+        _rate_rows(self._data.J, kinds, first, second, support, witness, normals, jacobian)
+        return distances.copy(), jacobian
+
     def group_clearance(self, distances: np.ndarray) -> GroupClearance:
         """The smallest of ``distances`` (pairs,) in each body group."""
         out = [math.inf] * len(GROUPS)
@@ -504,6 +519,27 @@ def _pair_distances(
 
 
 @njit(cache=True)
+def _rate_row(
+    joint_jacobians, kind, first, second, support, witness, normal, row
+):  # pragma: no cover
+    """Writes d(distance)/dq of one pair into ``row`` (n,) (zeroed first)."""
+    row[:] = 0.0
+    point_rate_row(joint_jacobians, support[first], witness[:3], normal, row, 1.0)
+    if kind == _BODY:
+        point_rate_row(joint_jacobians, support[second], witness[3:], normal, row, -1.0)
+
+
+@njit(cache=True)
+def _rate_rows(
+    joint_jacobians, kinds, first, second, support, witness, normals, out
+):  # pragma: no cover
+    """:func:`_rate_row` of every pair into ``out`` (pairs, n)."""
+    for p in range(kinds.size):
+        _rate_row(joint_jacobians, kinds[p], first[p], second[p], support, witness[p],
+                  normals[p], out[p])  # fmt: skip
+
+
+@njit(cache=True)
 def _check(
     table, rows, joint_jacobians, qdot, previous_qdot, dt, ends, solids, kinds, first, second,
     allowance, groups, support, acceleration, params, distances, witness, normals, A, bound,
@@ -537,13 +573,8 @@ def _check(
         if d - allowance[p] >= influence + far:
             continue
         row = A[count]
-        row[:] = 0.0
-        i = first[p]
-        point_rate_row(joint_jacobians, support[i], witness[p, :3], normals[p], row, 1.0)
-        if kinds[p] == _BODY:
-            point_rate_row(
-                joint_jacobians, support[second[p]], witness[p, 3:], normals[p], row, -1.0
-            )
+        _rate_row(joint_jacobians, kinds[p], first[p], second[p], support, witness[p],
+                  normals[p], row)  # fmt: skip
         d_s, rate, planned = allowance[p], 0.0, 0.0
         for col in range(n):
             planned += row[col] * qdot[col]

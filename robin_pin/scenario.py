@@ -1,5 +1,6 @@
-"""Scenarios as data: a TOML file with the pipe, the robot, the controller, obstacles, the
-start pose and a JOG script. The format is documented in ``docs/scenario-format.md``.
+"""Scenarios as data: a TOML file with the pipe, the robot, the controller, obstacles, 3D
+scene obstacles, the start pose and a JOG script. The format is documented in
+``docs/scenario-format.md``.
 
 ``load_scenario("seed")`` loads a shipped scenario by name; any other string or path is a
 file. Every key is checked: a missing or unknown key, a wrong type or a non-finite value
@@ -9,6 +10,8 @@ raises :class:`ScenarioError` naming the key and the file.
 from __future__ import annotations
 
 import math
+import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from os import PathLike
@@ -23,10 +26,15 @@ from robin_pin.description import PARAMETERS, VARIANTS, check_parameters, load
 from robin_pin.exceptions import RobinError, ScenarioError
 from robin_pin.jog import JogController, alternative_controller, conventional_controller
 from robin_pin.objective import CircularObstacle, InletObstacle
+from robin_pin.scene import Box, Cylinder
+from robin_pin.start import start_for
 
 MODES: tuple[str, ...] = ("developed_view", "conventional", "alternative")
 #: Task dimension of each controller mode.
 MODE_DIMENSIONS = {"developed_view": 4, "conventional": 6, "alternative": 5}
+#: Script commands of a mode may have these extra entries: developed_view's fifth, the tilt
+#: rate [rad/s] (four entries: the report's command, tilt held).
+MODE_EXTRA = {"developed_view": 1, "conventional": 0, "alternative": 0}
 CONTROLLER_KEYS: dict[str, type | tuple[type, ...]] = {
     "mode": str,
     "frame": str,
@@ -41,12 +49,40 @@ CONTROLLER_KEYS: dict[str, type | tuple[type, ...]] = {
     "dt": float,
     "joint_limit_gain": float,
 }
-OBSTACLE_KEYS = {"l": float, "z": float, "radius": float, "weight": float, "shape": str}
+OBSTACLE_KEYS = {
+    "l": float,
+    "z": float,
+    "radius": float,
+    "weight": float,
+    "shape": str,
+    "height": float,
+}
 #: Obstacle shapes of a scenario file: the report's circle or the exact inlet envelope.
 SHAPES = {"circle": CircularObstacle, "inlet": InletObstacle}
 #: Most control steps a scenario's script may take.
 MAX_STEPS = 10_000_000
-SECTIONS = ("name", "description", "robot", "controller", "obstacles", "start", "script")
+SECTIONS = (
+    "name",
+    "description",
+    "robot",
+    "controller",
+    "obstacles",
+    "scene",
+    "start",
+    "script",
+)
+#: Keys of ``[robot] base``: T_0^b, the alternative chain's base dh_0 in the world frame b.
+BASE_KEYS = ("xyz", "rpy")
+#: Keys of a ``[[scene]]`` table of each ``type``: (required, optional); vectors are 3 floats.
+SCENE_KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "box": (("center", "size"), ("rpy", "name")),
+    "cylinder": (("center", "axis", "radius", "length"), ("name",)),
+}
+SCENE_TYPES = {"box": Box, "cylinder": Cylinder}
+SCENE_VECTORS = ("center", "size", "rpy", "axis")
+#: Names of the 3D environment objects that are not scene obstacles (robin_pin.clearance):
+#: the main pipe and the inlets of the developed-view obstacles.
+RESERVED_NAME = re.compile(r"pipe|inlet_\d+")
 
 
 def shipped_scenarios() -> tuple[str, ...]:
@@ -65,9 +101,11 @@ class Segment:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A checked scenario. ``robot_parameters`` go to :func:`robin_pin.load`,
-    ``controller_options`` to the controller of ``mode``; ``start`` is ``"home"`` or a
-    configuration (n,) [rad]; ``dt`` the control period [s]."""
+    """A checked scenario. ``robot_parameters`` go to :func:`robin_pin.load` (``base`` as a
+    ``pin.SE3``), ``controller_options`` to the controller of ``mode``; ``start`` is
+    ``"home"`` or a configuration (n,) [rad]; ``dt`` the control period [s]; ``scene`` the
+    3D-only obstacles (:class:`robin_pin.scene.Box`, :class:`robin_pin.scene.Cylinder`) in
+    frame 0, given to the controller when it takes a ``scene`` keyword."""
 
     name: str
     description: str
@@ -80,6 +118,7 @@ class Scenario:
     dt: float
     script: tuple[Segment, ...]
     source: str = field(default="")
+    scene: tuple[Box | Cylinder, ...] = ()
 
     @property
     def pipe_radius(self) -> float:
@@ -94,29 +133,45 @@ class Scenario:
         return load(self.variant, **self.robot_parameters)
 
     def controller(self, robot: pin.RobotWrapper, **overrides: Any) -> JogController:
-        """The controller of this scenario for ``robot`` (options may be overridden)."""
+        """The controller of this scenario for ``robot`` (options may be overridden), with the
+        :attr:`scene` obstacles."""
         options = {**self.controller_options, **overrides}
         if self.mode == "developed_view":
-            return JogController(robot, self.pipe_radius, self.obstacles, **options)
-        if self.mode == "conventional":
-            return conventional_controller(robot, self.pipe_radius, **options)
-        return alternative_controller(robot, **options)
+            factory: Callable[..., JogController] = JogController
+            arguments: tuple = (robot, self.pipe_radius, self.obstacles)
+        elif self.mode == "conventional":
+            factory, arguments = conventional_controller, (robot, self.pipe_radius)
+        else:  # the pipe of the scenario, not alternative_controller's placeholder
+            factory, arguments = alternative_controller, (robot,)
+            options.setdefault("pipe_radius", self.pipe_radius)
+        options.setdefault("scene", self.scene)
+        return factory(*arguments, **options)
 
-    def start_configuration(self, robot: pin.RobotWrapper) -> np.ndarray:
-        """The start configuration (n,) [rad], checked against the joint limits."""
-        q = robot.q0.copy() if isinstance(self.start, str) else np.array(self.start)
+    def start_configuration(
+        self, robot: pin.RobotWrapper, controller: JogController | None = None
+    ) -> np.ndarray:
+        """The start configuration (n,) [rad], checked against the joint limits and in 3D
+        (:func:`robin_pin.start.start_for`): ``start.q = "home"`` is the SRDF's home for the
+        default robot and a computed start for any other pipe radius or lengths. The 3D
+        check uses ``controller`` (default: this scenario's) and its safety layer."""
         model = robot.model
-        if q.shape != (model.nq,):
-            raise ScenarioError(f"{self.source}: start.q has {q.size} values, the robot {model.nq}")
-        bad = np.flatnonzero((q < model.lowerPositionLimit) | (q > model.upperPositionLimit))
-        if bad.size:
-            i = bad[0]
-            raise ScenarioError(
-                f"{self.source}: start.q[{i}] = {float(q[i])!r} is outside the limits of "
-                f"joint_{i + 1} [{float(model.lowerPositionLimit[i])!r}, "
-                f"{float(model.upperPositionLimit[i])!r}]"
-            )
-        return q
+        if not isinstance(self.start, str):
+            q = np.array(self.start)
+            if q.shape != (model.nq,):
+                raise ScenarioError(
+                    f"{self.source}: start.q has {q.size} values, the robot {model.nq}"
+                )
+            bad = np.flatnonzero((q < model.lowerPositionLimit) | (q > model.upperPositionLimit))
+            if bad.size:
+                i = bad[0]
+                raise ScenarioError(
+                    f"{self.source}: start.q[{i}] = {float(q[i])!r} is outside the limits of "
+                    f"joint_{i + 1} [{float(model.lowerPositionLimit[i])!r}, "
+                    f"{float(model.upperPositionLimit[i])!r}]"
+                )
+        controller = self.controller(robot) if controller is None else controller
+        parameters = self.robot_parameters if self.variant == "full" else {}
+        return start_for(controller, parameters, self.start, f"{self.source}: start")
 
 
 def _where(source: str, key: str) -> str:
@@ -161,17 +216,45 @@ def _required(source: str, key: str, table: dict, name: str) -> Any:
     return table[name]
 
 
+def _vector3(source: str, key: str, value: Any) -> list[float]:
+    """3 finite floats of ``key``."""
+    vector = typed(source, key, value, list)
+    if len(vector) != 3:
+        raise ScenarioError(f"{_where(source, key)} must have 3 values, got {len(vector)}")
+    return vector
+
+
+def _base(source: str, variant: str, raw: Any) -> pin.SE3:
+    """``[robot] base = { xyz = [x, y, z], rpy = [r, p, y] }`` (both optional, zeros by
+    default): T_0^b of the alternative chain (its base dh_0 in the world frame b), as the
+    ``pin.SE3`` :func:`load` takes."""
+    if variant != "alternative":
+        raise ScenarioError(
+            f"{source}: robot.base applies to robot.variant 'alternative' only (frame 0 of "
+            f"{variant!r} is the world frame on the pipe axis)"
+        )
+    table = _table(source, "robot.base", raw)
+    _no_unknown(source, "robot.base", table, BASE_KEYS)
+    xyz, rpy = (
+        np.array(_vector3(source, f"robot.base.{k}", table.get(k, [0.0, 0.0, 0.0])))
+        for k in BASE_KEYS
+    )
+    return pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz)
+
+
 def _robot(source: str, raw: dict) -> tuple[str, dict[str, Any]]:
     table = dict(_table(source, "robot", raw))
-    allowed = ("variant", *(p for p in PARAMETERS if p != "base"))
-    _no_unknown(source, "robot", table, allowed)
+    _no_unknown(source, "robot", table, ("variant", *PARAMETERS))
     variant = typed(source, "robot.variant", table.pop("variant", "full"), str)
     if variant not in VARIANTS:
         raise ScenarioError(f"{source}: robot.variant {variant!r} is not one of {VARIANTS}")
     _required(source, "robot", table, "pipe_radius")
+    base = _base(source, variant, table.pop("base")) if "base" in table else None
     params = {
         k: typed(source, f"robot.{k}", v, int if k == "cells" else float) for k, v in table.items()
     }
+    if base is not None:
+        params["base"] = base
     try:
         check_parameters(variant, **params)
     except RobinError as error:
@@ -204,7 +287,9 @@ def _obstacles(source: str, raw: Any) -> tuple[CircularObstacle, ...]:
             k: typed(source, f"{key}.{k}", _required(source, key, table, k), float)
             for k in ("l", "z", "radius")
         }
-        values["weight"] = typed(source, f"{key}.weight", table.get("weight", 1.0), float)
+        for name in ("weight", "height"):  # the defaults of CircularObstacle
+            default = getattr(CircularObstacle, name)
+            values[name] = typed(source, f"{key}.{name}", table.get(name, default), float)
         shape = typed(source, f"{key}.shape", table.get("shape", "circle"), str)
         if shape not in SHAPES:
             raise ScenarioError(
@@ -217,7 +302,51 @@ def _obstacles(source: str, raw: Any) -> tuple[CircularObstacle, ...]:
     return tuple(out)
 
 
-def _script(source: str, raw: Any, dim: int) -> tuple[Segment, ...]:
+def _scene(source: str, raw: Any) -> tuple[Box | Cylinder, ...]:
+    """``[[scene]]`` tables: boxes and cylinders in frame 0, named ``<type>_<index>`` by
+    default; names are unique and not those of the pipe and the inlets."""
+    if not isinstance(raw, list):
+        raise ScenarioError(f"{source}: scene must be an array of tables ([[scene]])")
+    out: list[Box | Cylinder] = []
+    names: dict[str, int] = {}
+    for i, item in enumerate(raw):
+        key = f"scene[{i}]"
+        table = _table(source, key, item)
+        kind = typed(source, f"{key}.type", _required(source, key, table, "type"), str)
+        if kind not in SCENE_KEYS:
+            raise ScenarioError(
+                f"{_where(source, key)}.type {kind!r} is not one of {', '.join(SCENE_KEYS)}"
+            )
+        required, optional = SCENE_KEYS[kind]
+        _no_unknown(source, key, table, ("type", *required, *optional))
+        for name in required:
+            _required(source, key, table, name)
+        values: dict[str, Any] = {}
+        for name in (n for n in (*required, *optional) if n in table):
+            where = f"{key}.{name}"
+            if name in SCENE_VECTORS:
+                values[name] = tuple(_vector3(source, where, table[name]))
+            else:
+                values[name] = typed(source, where, table[name], str if name == "name" else float)
+        name = values.setdefault("name", f"{kind}_{i}")
+        if not name or RESERVED_NAME.fullmatch(name):
+            raise ScenarioError(
+                f"{_where(source, key)}.name {name!r} is not allowed: a non-empty name other "
+                "than 'pipe' and 'inlet_<k>' (the main pipe and the inlets)"
+            )
+        if name in names:
+            raise ScenarioError(
+                f"{_where(source, key)}.name {name!r} is already the name of scene[{names[name]}]"
+            )
+        names[name] = i
+        try:
+            out.append(SCENE_TYPES[kind](**values))
+        except RobinError as error:
+            raise ScenarioError(f"{_where(source, key)}: {error}") from error
+    return tuple(out)
+
+
+def _script(source: str, raw: Any, dim: int, extra: int = 0) -> tuple[Segment, ...]:
     if not isinstance(raw, list) or not raw:
         raise ScenarioError(f"{source}: script must be a non-empty array of tables ([[script]])")
     out = []
@@ -231,9 +360,10 @@ def _script(source: str, raw: Any, dim: int) -> tuple[Segment, ...]:
         if duration <= 0:
             raise ScenarioError(f"{_where(source, key)}.duration must be > 0, got {duration!r}")
         xdot = typed(source, f"{key}.xdot", _required(source, key, table, "xdot"), list)
-        if len(xdot) != dim:
+        if not dim <= len(xdot) <= dim + extra:
+            takes = f"{dim} or {dim + extra}" if extra else f"{dim}"
             raise ScenarioError(
-                f"{_where(source, key)}.xdot has {len(xdot)} values; this mode takes {dim}"
+                f"{_where(source, key)}.xdot has {len(xdot)} values; this mode takes {takes}"
             )
         out.append(Segment(duration, np.array(xdot)))
     return tuple(out)
@@ -312,9 +442,13 @@ def parse_scenario(raw: dict[str, Any], source: str = "<scenario>") -> Scenario:
         start=_start(source, raw.get("start", {"q": "home"})),
         dt=dt,
         script=_script(
-            source, _required(source, "top level", raw, "script"), MODE_DIMENSIONS[mode]
+            source,
+            _required(source, "top level", raw, "script"),
+            MODE_DIMENSIONS[mode],
+            MODE_EXTRA[mode],
         ),
         source=source,
+        scene=_scene(source, raw.get("scene", [])),
     )
     _check_script(source, scenario)
     _check_obstacles(source, scenario)
