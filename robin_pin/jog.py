@@ -174,6 +174,16 @@ class JogStep(NamedTuple):
     def position_limited(self) -> bool:
         return bool(self.limited_joints)
 
+    @property
+    def acceleration_limited(self) -> bool:
+        """A joint acceleration limit shortened the step (the 3D safety layer's)."""
+        return self.safety is not None and self.safety.acceleration_limited
+
+    @property
+    def limited(self) -> bool:
+        """A velocity, position or acceleration limit acted on the step."""
+        return self.velocity_limited or self.position_limited or self.acceleration_limited
+
 
 class _Real:
     """A float setting of the controller, checked whenever it is set (see :func:`real`)."""

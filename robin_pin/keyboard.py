@@ -50,7 +50,16 @@ from robin_pin.jog import (
     alternative_controller,
     conventional_controller,
 )
-from robin_pin.runs import Run, commanded_states, state_labels, task_states
+from robin_pin.runs import (
+    Run,
+    commanded_states,
+    final_safety_row,
+    safety_columns,
+    safety_row,
+    state_labels,
+    task_states,
+)
+from robin_pin.safety_report import SafetyReport
 from robin_pin.scenario import Scenario
 
 __all__ = [
@@ -513,14 +522,17 @@ class Recorder:
         x: np.ndarray | None = None,
         sigma_min: float = math.nan,
         limited: bool = False,
+        safety: SafetyReport | None = None,
     ) -> None:
         """Record instant ``t`` [s] at configuration ``q``; ``x`` its task coordinates
-        (measured by the monitor when None), ``sigma_min`` and ``limited`` of its step."""
+        (measured by the monitor when None), ``sigma_min``, ``limited`` and the 3D
+        ``safety`` report of its step (measured by the monitor when None)."""
         if x is None:
             previous = self.rows[-1][2] if self.rows else None
             x = task_states(self.monitor, q, previous)
         row = (t, q.copy(), np.array(x, dtype=float), *_clearances(self.monitor, q))
-        self.rows.append((*row, sigma_min, limited))  # one append: safe against Ctrl-C
+        measured = safety_row(safety) if safety is not None else final_safety_row(self.monitor, q)
+        self.rows.append((*row, sigma_min, limited, measured))  # one append: Ctrl-C safe
 
     def run(
         self,
@@ -539,8 +551,9 @@ class Recorder:
         last_sigma = rows[-1][6] if rows else math.nan
         previous = rows[-1][2] if rows else None
         x_end = task_states(self.monitor, q, previous)
-        rows.append((t, q.copy(), x_end, *_clearances(self.monitor, q), last_sigma, False))
-        times, qs, xs, points, links, heights, sigma, limited = (
+        end = (t, q.copy(), x_end, *_clearances(self.monitor, q), last_sigma, False)
+        rows.append((*end, final_safety_row(self.monitor, q)))
+        times, qs, xs, points, links, heights, sigma, limited, safety = (
             list(c) for c in zip(*rows, strict=True)
         )
         x = np.array(xs)
@@ -561,6 +574,7 @@ class Recorder:
             sigma_min=np.array(sigma),
             limited=np.array(limited, dtype=bool),
             optimize=self.optimize,
+            **safety_columns(safety),
         )
 
 
@@ -729,7 +743,8 @@ class JogSession:
                 self.time,
                 self.q,
                 sigma_min=step.sigma_min,
-                limited=step.velocity_limited or step.position_limited,
+                limited=step.limited,
+                safety=step.safety if self.mode == "developed_view" else None,
             )
         self.q = q_next
         self.time += self.dt
@@ -811,7 +826,8 @@ class ScriptPlayer:
             self.q,
             step.x,
             step.sigma_min,
-            step.velocity_limited or step.position_limited,
+            step.limited,
+            step.safety,
         )
         self.q = step.q
         self.index += 1

@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 
 from robin_pin.jog import JogController
+from robin_pin.safety_report import GROUPS, UNKNOWN_CLEARANCE, GroupClearance, SafetyReport
 from robin_pin.scenario import Scenario
 from robin_pin.tasks import MovingFrameTask, moving_frame
 
@@ -30,7 +31,11 @@ class Run:
     names (:func:`state_labels`); ``point_clearance``, ``link_clearance`` (T,) smallest
     developed-view clearance [m] of the extremal points / links to the obstacles (inf
     without obstacles, nan without extremal points); ``height_error`` (T,) largest |h_i - h*| [m];
-    ``sigma_min`` (T,); ``limited`` (T,) a velocity or position limit acted.
+    ``sigma_min`` (T,); ``limited`` (T,) a velocity or position limit acted;
+    ``clearance`` (T, 3) the 3D clearance [m] of the body groups arm, holder, probe at each
+    instant (from every control step's safety layer; nan without one); ``safety_scale``
+    (T,) the share of the commanded motion the 3D layer kept (1 free, 0 halted);
+    ``safety_reason`` (T,) why it slowed or halted ("" when free).
     """
 
     times: np.ndarray
@@ -44,11 +49,17 @@ class Run:
     sigma_min: np.ndarray
     limited: np.ndarray
     optimize: bool
+    clearance: np.ndarray | None = None
+    safety_scale: np.ndarray | None = None
+    safety_reason: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
 class RunSummary:
-    """Largest task error per coordinate, smallest clearances [m], largest height error [m]."""
+    """Largest task error per coordinate, smallest developed-view clearances [m], largest
+    height error [m], steps at a limit; the smallest 3D clearance per body group [m] over
+    every step (:class:`GroupClearance`, nan without the safety layer), the steps the 3D
+    layer slowed and halted, and the distinct reasons it gave (first seen first)."""
 
     task_error: dict[str, float]
     min_point_clearance: float
@@ -56,6 +67,10 @@ class RunSummary:
     max_height_error: float
     limited_steps: int
     optimize: bool
+    clearance: GroupClearance = UNKNOWN_CLEARANCE
+    slowed_steps: int = 0
+    halted_steps: int = 0
+    reasons: tuple[str, ...] = ()
 
     @property
     def min_clearance(self) -> float:
@@ -70,6 +85,22 @@ def _objective_row(controller: JogController, q: np.ndarray) -> tuple[float, flo
     points = float(terms.point_clearance.min()) if terms.point_clearance.size else math.inf
     links = float(terms.link_clearance.min()) if terms.link_clearance.size else math.inf
     return points, links, float(np.abs(terms.heights - h_star).max())
+
+
+def safety_row(report: SafetyReport | None) -> tuple[float, float, float, float, str]:
+    """What a run records of a step's 3D safety report: the groups' clearances [m], the
+    scale kept and the reason (nan, 1 and "" without a safety layer)."""
+    if report is None:
+        return math.nan, math.nan, math.nan, 1.0, ""
+    return (*report.clearance, report.scale, report.reason)
+
+
+def final_safety_row(controller: JogController, q: np.ndarray) -> tuple:
+    """:func:`safety_row` of the configuration a run ends at (no step from it)."""
+    layer = controller.safety_layer
+    if layer is None:
+        return safety_row(None)
+    return (*layer.clearance_at(q), 1.0, "")
 
 
 def state_labels(controller: JogController) -> tuple[str, ...]:
@@ -173,19 +204,21 @@ def run_scenario(
     commands = [
         segment.xdot for segment in scenario.script for _ in range(round(segment.duration / dt))
     ]
-    rows_q, rows_x, rows_obj, sigma, limited = [q], [], [], [], []
+    rows_q, rows_x, rows_obj, sigma, limited, rows_safety = [q], [], [], [], [], []
     for xdot in commands:
         step = controller.step(q, xdot, dt)
+        rows_safety.append(safety_row(step.safety))
         rows_x.append(step.x)
         rows_obj.append(_objective_row(controller, q))
         sigma.append(step.sigma_min)
-        limited.append(step.velocity_limited or step.position_limited)
+        limited.append(step.limited)
         q = step.q
         rows_q.append(q)
     rows_x.append(task_states(controller, q, rows_x[-1] if rows_x else None))
     rows_obj.append(_objective_row(controller, q))
     sigma.append(sigma[-1] if sigma else math.nan)
     limited.append(False)
+    rows_safety.append(final_safety_row(controller, q))
     x = np.array(rows_x)
     obj = np.array(rows_obj)
     return Run(
@@ -200,13 +233,32 @@ def run_scenario(
         sigma_min=np.array(sigma),
         limited=np.array(limited),
         optimize=optimize,
+        **safety_columns(rows_safety),
     )
+
+
+def safety_columns(rows: list[tuple]) -> dict[str, object]:
+    """The :class:`Run` fields ``clearance``, ``safety_scale``, ``safety_reason`` from the
+    :func:`safety_row` of each instant."""
+    return {
+        "clearance": np.array([row[:3] for row in rows], dtype=float).reshape(-1, 3),
+        "safety_scale": np.array([row[3] for row in rows], dtype=float),
+        "safety_reason": tuple(row[4] for row in rows),
+    }
 
 
 def summarize(run: Run) -> RunSummary:
     """The numbers an operator checks after a run."""
     error = np.abs(run.x - run.commanded)
+    clearance = UNKNOWN_CLEARANCE
+    scale = np.ones(len(run.times)) if run.safety_scale is None else run.safety_scale
+    if run.clearance is not None and run.clearance.size:
+        clearance = GroupClearance(*(float(v) for v in np.min(run.clearance, axis=0)))
     return RunSummary(
+        clearance=clearance,
+        slowed_steps=int(np.sum(scale < 1.0)),
+        halted_steps=int(np.sum(scale == 0.0)),
+        reasons=tuple(dict.fromkeys(r.rsplit(" ", 2)[0] for r in run.safety_reason if r)),
         task_error={label: float(e) for label, e in zip(run.labels, error.max(0), strict=True)},
         min_point_clearance=float(np.min(run.point_clearance)),
         min_link_clearance=float(np.min(run.link_clearance)),
@@ -228,12 +280,21 @@ def format_summaries(summaries: list[RunSummary]) -> str:
         ("min link clearance [m]", [s.min_link_clearance for s in summaries]),
         ("max height error [m]", [s.max_height_error for s in summaries]),
         ("steps with a limit active", [s.limited_steps for s in summaries]),
+        *(
+            (f"min 3D clearance {group} [m]", [s.clearance[k] for s in summaries])
+            for k, group in enumerate(GROUPS)
+        ),
+        ("steps slowed by the 3D layer", [s.slowed_steps for s in summaries]),
+        ("steps halted by the 3D layer", [s.halted_steps for s in summaries]),
     ]
     width = max(len(r[0]) for r in rows)
     lines = [f"{'':{width}}  " + "  ".join(f"{h:>15}" for h in heads)]
     for name, values in rows:
         cells = "  ".join(f"{v:>15d}" if isinstance(v, int) else f"{v:>15.3e}" for v in values)
         lines.append(f"{name:{width}}  {cells}")
+    for s, head in zip(summaries, heads, strict=True):
+        if s.reasons:
+            lines.append(f"{head}: slowed or halted by {', '.join(s.reasons)}")
     return "\n".join(lines)
 
 
@@ -250,8 +311,16 @@ def write_csv(run: Run, path: str | Path) -> None:
                 *names,
                 "point_clearance",
                 "link_clearance",
+                *(f"clearance_{group}" for group in GROUPS),
+                "safety_scale",
+                "safety_reason",
             ]
         )
+        clearance = (
+            run.clearance if run.clearance is not None else np.full((len(run.times), 3), np.nan)
+        )
+        scale = run.safety_scale if run.safety_scale is not None else np.ones(len(run.times))
+        reasons = run.safety_reason or ("",) * len(run.times)
         for i in range(len(run.times)):
             writer.writerow(
                 [
@@ -260,5 +329,8 @@ def write_csv(run: Run, path: str | Path) -> None:
                     *map(repr, map(float, run.x[i])),
                     repr(float(run.point_clearance[i])),
                     repr(float(run.link_clearance[i])),
+                    *map(repr, map(float, clearance[i])),
+                    repr(float(scale[i])),
+                    reasons[i],
                 ]
             )

@@ -209,7 +209,7 @@ class SafetyLayer:
             acceleration = model.velocityLimit / settings.acceleration_time
         acceleration.flags.writeable = False
         self.joint_acceleration = acceleration
-        self._data = data
+        self._model, self._data = model, data
         self._live = placement_table(data)  # None: the placements are copied each step
         self._copy = np.zeros((self._frame_ids.size, 12))
         p = self._pairs
@@ -302,6 +302,12 @@ class SafetyLayer:
         jacobian = np.zeros((kinds.size, self._data.J.shape[1]))
         _rate_rows(self._data.J, kinds, first, second, support, witness, normals, jacobian)
         return distances.copy(), jacobian
+
+    def clearance_at(self, q: np.ndarray) -> GroupClearance:
+        """The exact smallest distance of each body group at ``q`` (a forward-kinematics
+        pass on the controller's ``data``)."""
+        pin.framesForwardKinematics(self._model, self._data, q)
+        return self.group_clearance(self.distances())
 
     def group_clearance(self, distances: np.ndarray) -> GroupClearance:
         """The smallest of ``distances`` (pairs,) in each body group."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 #: Body groups of the safety model, in the order of :class:`GroupClearance`.
@@ -18,6 +19,10 @@ class GroupClearance(NamedTuple):
     arm: float
     holder: float
     probe: float
+
+
+#: The clearances of a run without a safety layer.
+UNKNOWN_CLEARANCE = GroupClearance(math.nan, math.nan, math.nan)
 
 
 class SafetyReport(NamedTuple):
