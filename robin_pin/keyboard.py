@@ -408,7 +408,10 @@ class Status:
     limit, numbered as in the full robot, ``guard``/``halt`` the 3D guard slowed/halted the
     step); the jogged axes; the null-space optimisation (None where the mode has none); the
     speed factor; the 3D ``guard`` report of the last step (None without a guard), shown as
-    ``3d=<clearance>(<link>-<object>)``."""
+    ``3d=<clearance>(<link>-<object>)``; the 3D ``safety`` report of the last step (None
+    without the safety layer): its closest pair as ``3d=...`` (when there is no guard) and,
+    when it slowed or halted the motion, ``halt=<pair>@<distance>mm`` or ``slow=...``; the
+    ``acc`` limit when it shortened the step."""
 
     mode: str
     coordinates: tuple[float, float, float, float]
@@ -419,11 +422,13 @@ class Status:
     null_space: bool | None
     speed: float
     guard: GuardReport | None = None
+    safety: SafetyReport | None = None
 
     def line(self, width: int | None = None) -> str:
         """The status as one line of at most ``width`` characters: the last fields (speed,
         null-space, jogged axes, limits) are left out whole when it is too narrow."""
         l, z, h, alpha = self.coordinates
+        safety = _safety_fields(self.safety) if self.guard is None else []
         ns = "-" if self.null_space is None else ("on" if self.null_space else "off")
         fields = [
             f"[{self.mode}]",
@@ -438,6 +443,7 @@ class Status:
                 if self.guard is not None
                 else []
             ),
+            *safety,
             f"lim={','.join(self.limits) or '-'}",
             f"jog={self.jog}",
             f"ns={ns}",
@@ -446,7 +452,7 @@ class Status:
         text = " ".join(fields)
         if width is None:
             return text
-        while len(text) > width and len(fields) > 7:
+        while len(text) > width and len(fields) > 7 + len(safety):  # the 3D words stay
             fields.pop()
             text = " ".join(fields)
         return text[: max(width, 0)]
@@ -456,6 +462,7 @@ STATUS_PATTERN = re.compile(
     r"\[(?P<mode>\w+)\] l=(?P<l>[-+.\dnaif]+) z=(?P<z>[-+.\dnaif]+) h=(?P<h>[-+.\dnaif]+) "
     r"alpha=(?P<alpha>[-+.\dnaif]+) clr=(?P<clr>[-+.\dnaif]+) smin=(?P<smin>[-+.\dnaif]+)"
     r"(?: 3d=(?P<d3>[-+.\dnaif]+)\((?P<closest>[^\s)]*)\))?"
+    r"(?: (?P<safety>halt|slow)=(?P<reason>[^\s\x1b]+))?"
     r"(?: lim=(?P<lim>[^\s\x1b]+))?(?: jog=(?P<jog>[^\s\x1b]+))?(?: ns=(?P<ns>[^\s\x1b]+))?"
     r"(?: v=x(?P<v>[\d.]+))?"
 )
@@ -474,10 +481,25 @@ def parse_status(text: str) -> dict[str, str | float] | None:
     return out
 
 
+def _safety_fields(safety: SafetyReport | None) -> list[str]:
+    """The status fields of a 3D safety report: ``3d=<clearance>(<pair>)`` and, when the
+    motion was slowed or halted, ``halt=`` / ``slow=`` with the pair and its distance."""
+    if safety is None:
+        return []
+    fields = [f"3d={safety.distance:+.4f}({safety.closest.replace(' ', '')})"]
+    if safety.slowed:
+        pair, distance, _ = safety.reason.rsplit(" ", 2)
+        kind = "halt" if safety.halted else "slow"
+        fields.append(f"{kind}={pair.replace(' ', '')}@{distance}mm")
+    return fields
+
+
 def _limits(step: JogStep | None, joint_offset: int) -> tuple[str, ...]:
     if step is None:
         return ()
     out = ["v"] if step.velocity_limited else []
+    if step.acceleration_limited:
+        out.append("acc")
     if step.damped:
         out.append("damp")
     if step.guarded:
@@ -619,6 +641,7 @@ def _status(
         null_space=null_space,
         speed=speed,
         guard=None if step is None else step.guard,
+        safety=None if step is None else step.safety,
     )
 
 

@@ -11,10 +11,11 @@ import numpy as np
 import pinocchio as pin
 
 from robin_pin.jog import JogController
-from robin_pin.safety_report import GROUPS, UNKNOWN_CLEARANCE, GroupClearance, SafetyReport
+from robin_pin.safety_report import UNKNOWN_CLEARANCE, GroupClearance, SafetyReport
 from robin_pin.scenario import Scenario
 from robin_pin.tasks import MovingFrameTask, moving_frame
 
+_GROUP_COUNT = len(GroupClearance._fields)
 #: Names of the state of a :class:`MovingFrameTask` after its frame: the tool position O
 #: and its jogged axis (x_6), both in frame b.
 MOVING_FRAME_STATE = ("x", "y", "z", "axis_x", "axis_y", "axis_z")
@@ -31,11 +32,12 @@ class Run:
     names (:func:`state_labels`); ``point_clearance``, ``link_clearance`` (T,) smallest
     developed-view clearance [m] of the extremal points / links to the obstacles (inf
     without obstacles, nan without extremal points); ``height_error`` (T,) largest |h_i - h*| [m];
-    ``sigma_min`` (T,); ``limited`` (T,) a velocity or position limit acted;
-    ``clearance`` (T, 3) the 3D clearance [m] of the body groups arm, holder, probe at each
-    instant (from every control step's safety layer; nan without one); ``safety_scale``
-    (T,) the share of the commanded motion the 3D layer kept (1 free, 0 halted);
-    ``safety_reason`` (T,) why it slowed or halted ("" when free).
+    ``sigma_min`` (T,); ``limited`` (T,) a velocity, position or acceleration limit acted;
+    ``clearance`` (T, 4) the 3D clearance [m] of the body groups (arm, holder, probe and the
+    probe's contact with the pipe, :class:`GroupClearance`) at each instant, from every
+    control step's safety layer (nan without one); ``safety_scale`` (T,) the share of the
+    commanded motion the 3D layer kept (1 free, 0 halted); ``safety_reason`` (T,) why it
+    slowed or halted ("" when free).
     """
 
     times: np.ndarray
@@ -87,11 +89,12 @@ def _objective_row(controller: JogController, q: np.ndarray) -> tuple[float, flo
     return points, links, float(np.abs(terms.heights - h_star).max())
 
 
-def safety_row(report: SafetyReport | None) -> tuple[float, float, float, float, str]:
-    """What a run records of a step's 3D safety report: the groups' clearances [m], the
-    scale kept and the reason (nan, 1 and "" without a safety layer)."""
+def safety_row(report: SafetyReport | None) -> tuple:
+    """What a run records of a step's 3D safety report: the groups' clearances [m]
+    (:class:`GroupClearance`), the scale kept and the reason (nan, 1 and "" without a
+    safety layer)."""
     if report is None:
-        return math.nan, math.nan, math.nan, 1.0, ""
+        return (*UNKNOWN_CLEARANCE, 1.0, "")
     return (*report.clearance, report.scale, report.reason)
 
 
@@ -241,9 +244,11 @@ def safety_columns(rows: list[tuple]) -> dict[str, object]:
     """The :class:`Run` fields ``clearance``, ``safety_scale``, ``safety_reason`` from the
     :func:`safety_row` of each instant."""
     return {
-        "clearance": np.array([row[:3] for row in rows], dtype=float).reshape(-1, 3),
-        "safety_scale": np.array([row[3] for row in rows], dtype=float),
-        "safety_reason": tuple(row[4] for row in rows),
+        "clearance": np.array([row[:_GROUP_COUNT] for row in rows], dtype=float).reshape(
+            -1, _GROUP_COUNT
+        ),
+        "safety_scale": np.array([row[_GROUP_COUNT] for row in rows], dtype=float),
+        "safety_reason": tuple(row[_GROUP_COUNT + 1] for row in rows),
     }
 
 
@@ -282,7 +287,7 @@ def format_summaries(summaries: list[RunSummary]) -> str:
         ("steps with a limit active", [s.limited_steps for s in summaries]),
         *(
             (f"min 3D clearance {group} [m]", [s.clearance[k] for s in summaries])
-            for k, group in enumerate(GROUPS)
+            for k, group in enumerate(GroupClearance._fields)
         ),
         ("steps slowed by the 3D layer", [s.slowed_steps for s in summaries]),
         ("steps halted by the 3D layer", [s.halted_steps for s in summaries]),
@@ -311,13 +316,15 @@ def write_csv(run: Run, path: str | Path) -> None:
                 *names,
                 "point_clearance",
                 "link_clearance",
-                *(f"clearance_{group}" for group in GROUPS),
+                *(f"clearance_{group}" for group in GroupClearance._fields),
                 "safety_scale",
                 "safety_reason",
             ]
         )
         clearance = (
-            run.clearance if run.clearance is not None else np.full((len(run.times), 3), np.nan)
+            run.clearance
+            if run.clearance is not None
+            else np.full((len(run.times), _GROUP_COUNT), np.nan)
         )
         scale = run.safety_scale if run.safety_scale is not None else np.ones(len(run.times))
         reasons = run.safety_reason or ("",) * len(run.times)

@@ -10,7 +10,8 @@ model. Every step, at the configuration q:
    obstacle, and the SRDF's body pairs (self-collision, the rail ring included);
 2. a safety distance d_s per pair: the allowance of the body's group
    (:attr:`SafetySettings.clearance`), for the main pipe plus the as-built allowance
-   ``pipe_tolerance`` R + ``weld_cap`` (the probe against the pipe: 0, its face may touch),
+   ``pipe_tolerance`` R + ``weld_cap`` (the probe against the pipe: ``contact``, 0: its face
+   may touch),
    plus the stopping distance at the body's current approach speed v: v (T / 2 + dt), T the
    time the joints need to stop within their acceleration limits;
 3. velocity dampers for the pairs within ``influence`` of d_s:
@@ -56,7 +57,7 @@ from robin_pin.distances import (
 from robin_pin.exceptions import ParameterError
 from robin_pin.kinematics import placement_table, support_mask
 from robin_pin.objective import CircularObstacle
-from robin_pin.safety_report import GROUPS, GroupClearance, SafetyReport
+from robin_pin.safety_report import CONTACT, GROUPS, GroupClearance, SafetyReport
 from robin_pin.scene import Box, Cylinder
 
 #: A pair farther than this beyond its d_s and the influence zone [m] is only bounded (by
@@ -67,19 +68,19 @@ RATE_TOLERANCE = 1e-9
 
 
 #: d_s of each body group against the pipe, the inlets and the scene [m] by default.
-DEFAULT_CLEARANCE = GroupClearance(arm=0.003, holder=0.003, probe=0.003)
+DEFAULT_CLEARANCE = GroupClearance(arm=0.003, holder=0.003, probe=0.003, contact=0.0)
 
 
 @dataclass(frozen=True)
 class SafetySettings:
     """Settings of the 3D safety layer (lengths in [m], speeds in [m/s], times in [s]).
 
-    ``clearance``: d_s of each body group against everything (:class:`GroupClearance`);
-    ``pipe_tolerance`` [-] and ``weld_cap`` [m]: the as-built allowance added against the
-    main pipe, ``pipe_tolerance`` R + ``weld_cap`` (outer diameter tolerance of 1 % and a weld
-    cap of 2 mm by default); ``probe_contact``: d_s of the probe body against the main pipe
-    (0: its face may touch the surface, never go into it); ``self_clearance``: d_s between
-    robot bodies; ``influence``: how far beyond d_s a damper starts; ``approach_speed`` xi:
+    ``clearance``: d_s of each body group against everything (:class:`GroupClearance`; its
+    ``contact`` is the probe body's against the main pipe, 0: its face may touch the surface,
+    never go into it); ``pipe_tolerance`` [-] and ``weld_cap`` [m]: the as-built allowance
+    added to arm and holder against the main pipe, ``pipe_tolerance`` R + ``weld_cap``
+    (radius tolerance of 0.5 % and a weld cap of 2 mm by default); ``self_clearance``: d_s
+    between robot bodies; ``influence``: how far beyond d_s a damper starts; ``approach_speed`` xi:
     the fastest approach at the start of the influence zone; ``acceleration_time``: the
     joint acceleration limits are the velocity limits over this time (0.1 s: the rail 5,
     the arm 10 and the snake 15 rad/s^2 by default) unless ``joint_acceleration`` (n,)
@@ -89,7 +90,6 @@ class SafetySettings:
     clearance: GroupClearance = DEFAULT_CLEARANCE
     pipe_tolerance: float = 0.005
     weld_cap: float = 0.002
-    probe_contact: float = 0.0
     self_clearance: float = 0.002
     influence: float = 0.04
     approach_speed: float = 0.2
@@ -99,11 +99,12 @@ class SafetySettings:
     def __post_init__(self) -> None:
         if not isinstance(self.clearance, GroupClearance):
             raise ParameterError(
-                f"clearance must be a GroupClearance(arm, holder, probe), got {self.clearance!r}"
+                "clearance must be a GroupClearance(arm, holder, probe, contact), got "
+                f"{self.clearance!r}"
             )
-        for name, value in zip(GROUPS, self.clearance, strict=True):
+        for name, value in zip(GroupClearance._fields, self.clearance, strict=True):
             real(f"clearance.{name}", value, non_negative=True)
-        for name in ("pipe_tolerance", "weld_cap", "probe_contact", "self_clearance"):
+        for name in ("pipe_tolerance", "weld_cap", "self_clearance"):
             real(name, getattr(self, name), non_negative=True)
         for name in ("influence", "approach_speed", "acceleration_time"):
             real(name, getattr(self, name), positive=True)
@@ -223,7 +224,7 @@ class SafetyLayer:
         )  # fmt: skip
         self._buffers = (
             np.zeros(total), np.zeros((total, 6)), np.zeros((total, 3)), np.zeros((total, nv)),
-            np.zeros(total), np.zeros(total, dtype=np.int64), np.zeros(len(GROUPS)),
+            np.zeros(total), np.zeros(total, dtype=np.int64), np.zeros(len(GroupClearance._fields)),
         )  # fmt: skip
 
     def _build_pairs(self) -> _Pairs:
@@ -237,11 +238,12 @@ class SafetyLayer:
             for j, solid in enumerate(self.solid_names):
                 if j == rail or (j == 0 and capsule.name in ON_PIPE_LINKS):
                     continue
-                if j == 0:
-                    d_s = s.probe_contact if capsule.group == probe else base + pipe_allowance
-                else:
-                    d_s = base
-                rows.append((_SOLID, k, j, d_s, capsule.group, f"{capsule.name} - {solid}"))
+                group, d_s = capsule.group, base
+                if j == 0 and capsule.group == probe:
+                    group, d_s = CONTACT, s.clearance.contact
+                elif j == 0:
+                    d_s = base + pipe_allowance
+                rows.append((_SOLID, k, j, d_s, group, f"{capsule.name} - {solid}"))
         for k in self.bodies.rail_pairs:
             k = int(k)
             name = f"{self.body_names[k]} - rail"
@@ -311,7 +313,7 @@ class SafetyLayer:
 
     def group_clearance(self, distances: np.ndarray) -> GroupClearance:
         """The smallest of ``distances`` (pairs,) in each body group."""
-        out = [math.inf] * len(GROUPS)
+        out = [math.inf] * len(GroupClearance._fields)
         for d, g in zip(distances, self._pairs.groups, strict=True):
             out[g] = min(out[g], float(d))
         return GroupClearance(*out)
@@ -336,7 +338,7 @@ class SafetyLayer:
             table, rows, self._data.J, qdot, previous_qdot, dt, *self._static, *self._buffers
         )
         distances, group_min = self._buffers[0], self._buffers[6]
-        clearance = GroupClearance(float(group_min[0]), float(group_min[1]), float(group_min[2]))
+        clearance = GroupClearance(*(float(v) for v in group_min))
         name, nearest = self._pairs.names[closest], float(distances[closest])
         if not violated:
             return qdot, SafetyReport(1.0, False, "", name, nearest, clearance)

@@ -5,24 +5,30 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-#: Body groups of the safety model, in the order of :class:`GroupClearance`.
+#: Body groups of the safety model, in the order of :class:`GroupClearance` (whose fourth
+#: entry, ``contact``, is the probe against the main pipe).
 GROUPS: tuple[str, ...] = ("arm", "holder", "probe")
+#: Index of ``contact`` in :class:`GroupClearance`.
+CONTACT = 3
 
 
 class GroupClearance(NamedTuple):
-    """Smallest 3D signed distance [m] of each body group to anything it must not touch
-    (the main pipe, the inlets, the scene obstacles and the other robot bodies of the
-    SRDF's collision pairs; negative = penetration): ``arm`` (carriage, arm and snake
-    links and actuators), ``holder`` (the probe holder link), ``probe`` (the probe body,
-    whose contact face may touch the main pipe)."""
+    """A length [m] per body group: the smallest 3D signed distance (negative =
+    penetration) of the group to anything it must not touch, or the safety distance d_s of
+    the group (:attr:`robin_pin.safety.SafetySettings.clearance`). ``arm``: carriage, arm and
+    snake links and actuators, against the main pipe, the inlets, the scene obstacles and
+    the other bodies of the SRDF's collision pairs (the rail ring included); ``holder``: the
+    probe holder link, the same; ``probe``: the probe body against all that but the main
+    pipe; ``contact``: the probe body against the main pipe, which its face may touch."""
 
     arm: float
     holder: float
     probe: float
+    contact: float
 
 
 #: The clearances of a run without a safety layer.
-UNKNOWN_CLEARANCE = GroupClearance(math.nan, math.nan, math.nan)
+UNKNOWN_CLEARANCE = GroupClearance(math.nan, math.nan, math.nan, math.nan)
 
 
 class SafetyReport(NamedTuple):
