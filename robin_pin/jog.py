@@ -624,7 +624,9 @@ class JogController:
                 qdot = qdot * report.scale
                 q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)
         if safety is not None:
-            qdot, shortened = self._safety.limit_acceleration(qdot, previous_qdot, dt)
+            qdot, shortened = self._safety.limit_acceleration(
+                qdot, previous_qdot, dt, jac, solution.free
+            )
             if shortened:
                 q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)
                 qdot = (q_next - q) / dt

@@ -351,14 +351,31 @@ class SafetyLayer:
         return safe, SafetyReport(scale, scale == 0.0, reason, name, nearest, clearance)
 
     def limit_acceleration(
-        self, qdot: np.ndarray, previous_qdot: np.ndarray, dt: float
+        self,
+        qdot: np.ndarray,
+        previous_qdot: np.ndarray,
+        dt: float,
+        jac: np.ndarray,
+        free: np.ndarray,
     ) -> tuple[np.ndarray, bool]:
-        """``qdot`` with its change from ``previous_qdot`` (a (0,) array: unknown) shortened,
-        direction kept, to the joint acceleration limits over ``dt``; whether it was."""
-        excess = _excess(qdot, previous_qdot, self.joint_acceleration, dt)
-        if excess <= 1.0:
+        """``qdot`` (n,) within the joint acceleration limits of ``previous_qdot`` (a (0,)
+        array: unknown, no limit) over ``dt``, the task keeping priority as for the velocity
+        limits: the change in the null space of ``jac`` (m, n) (over the ``free`` joints) is
+        shortened first, the change of the task motion (direction kept) only if it alone is
+        too large. Returns the velocity and whether it was shortened."""
+        acceleration = self.joint_acceleration
+        if _excess(qdot, previous_qdot, acceleration, dt) <= 1.0:
             return qdot, False
-        return previous_qdot + (qdot - previous_qdot) / excess, True
+        change = qdot - previous_qdot
+        null = _null_projector(jac, free) @ change
+        task = change - null
+        excess = _excess(previous_qdot + task, previous_qdot, acceleration, dt)
+        if excess > 1.0:  # the task's change alone is too large: shorten it, no null change
+            return previous_qdot + task / excess, True
+        room = acceleration * dt - np.abs(task)  # >= 0: what the null-space change may use
+        with np.errstate(divide="ignore", invalid="ignore"):
+            share = np.where(np.abs(null) > 0.0, room / np.abs(null), np.inf)
+        return previous_qdot + task + min(1.0, float(share.min())) * null, True
 
 
 #: Pair kinds: a body against a solid, or two bodies.

@@ -10,6 +10,9 @@ from typing import NamedTuple
 GROUPS: tuple[str, ...] = ("arm", "holder", "probe")
 #: Index of ``contact`` in :class:`GroupClearance`.
 CONTACT = 3
+#: Depth [m] into the main pipe tolerated for the probe body (its face's contact) when a
+#: start or an inspection is judged; every other body must keep a clearance >= 0.
+CONTACT_DEPTH = 0.002
 
 
 class GroupClearance(NamedTuple):
@@ -29,6 +32,14 @@ class GroupClearance(NamedTuple):
 
 #: The clearances of a run without a safety layer.
 UNKNOWN_CLEARANCE = GroupClearance(math.nan, math.nan, math.nan, math.nan)
+
+
+def touches(clearance: GroupClearance) -> bool:
+    """Whether ``clearance`` has a body inside something: a negative arm, holder or probe
+    clearance, or the probe deeper than :data:`CONTACT_DEPTH` in the main pipe."""
+    return min(clearance.arm, clearance.holder, clearance.probe) < 0.0 or (
+        clearance.contact < -CONTACT_DEPTH
+    )
 
 
 class SafetyReport(NamedTuple):

@@ -22,15 +22,15 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from robin_pin.bodies import PROBE_LINK
 from robin_pin.description import default_parameters, load
 from robin_pin.developed_view import developed_view
 from robin_pin.exceptions import RobinError, ScenarioError, SingularityError
 from robin_pin.jog import JogController
+from robin_pin.safety_report import CONTACT_DEPTH
 
 #: Extra room [m] beyond each pair's d_s that a computed start keeps.
 START_MARGIN = 0.01
-#: Depth [m] into the main pipe tolerated for the probe face (its contact), as in the targets.
-PROBE_CONTACT_DEPTH = 0.002
 _ITERATIONS = 60
 
 
@@ -46,15 +46,16 @@ def is_default_robot(parameters: dict[str, object]) -> bool:
 
 def check_start(controller: JogController, q: np.ndarray, source: str = "start") -> None:
     """Raise a ScenarioError naming the body, the obstacle and the depth [mm] if a body is
-    inside the main pipe (the probe face: deeper than :data:`PROBE_CONTACT_DEPTH`), an inlet,
-    a scene obstacle or another body at ``q``."""
+    inside the main pipe (the probe face: deeper than
+    :data:`robin_pin.safety_report.CONTACT_DEPTH`), an inlet, a scene obstacle or another
+    body at ``q``."""
     layer = controller.safety_layer
     if layer is None:
         return
     pin.framesForwardKinematics(controller.model, controller.data, q)
     distances = layer.distances()
     tolerance = np.array([
-        PROBE_CONTACT_DEPTH if name.startswith("ee - pipe") else 0.0
+        CONTACT_DEPTH if name.startswith(f"{PROBE_LINK} - pipe") else 0.0
         for name in layer.pair_names
     ])  # fmt: skip
     inside = distances + tolerance < 0.0
@@ -149,6 +150,7 @@ def computed_start(
         q0[0] += turn * 2.0 * math.pi
         try:
             q = _solve(controller, q0, target, margins)
+            pin.framesForwardKinematics(controller.model, controller.data, q)
             depth = float(np.min(layer.distances() - layer.allowances()))
         except (SingularityError, RobinError):
             continue

@@ -56,6 +56,8 @@ from robin_pin.developed_view import check_radius, point_coordinates, unwrap_l, 
 from robin_pin.exceptions import ParameterError, RobinError, ScenarioError
 from robin_pin.jog import JogController
 from robin_pin.objective import CircularObstacle
+from robin_pin.runs import final_safety_row, safety_row
+from robin_pin.safety_report import CONTACT_DEPTH, GroupClearance, touches
 from robin_pin.scenario import parse_scenario, read_scenario_file, typed
 
 KINDS: tuple[str, ...] = ("circumferential", "longitudinal", "saddle")
@@ -598,7 +600,11 @@ class Tracking:
     [m]; ``phase`` (T,) index into :data:`PHASES`; ``velocity_scale``,
     ``null_space_scale``, ``sigma_min``, ``damping`` (T,) of the JOG step; ``position_limited``
     (T,) a joint was stopped at its limit; ``slowdown`` (T,) the online time-law factor in
-    (0, 1]; ``planned_duration`` [s] at the nominal time law; ``wall_time`` [s] computing it.
+    (0, 1]; ``planned_duration`` [s] at the nominal time law; ``wall_time`` [s] computing it;
+    ``clearance`` (T, 4) the 3D clearance [m] of the body groups (arm, holder, probe, the
+    probe's contact with the pipe: :class:`robin_pin.safety_report.GroupClearance`) from every
+    control step's safety layer (nan without one), ``safety_scale`` (T,) the share of the
+    motion it kept.
     """
 
     times: np.ndarray
@@ -616,6 +622,8 @@ class Tracking:
     slowdown: np.ndarray
     planned_duration: float
     wall_time: float
+    clearance: np.ndarray
+    safety_scale: np.ndarray
 
     @property
     def error(self) -> np.ndarray:
@@ -660,9 +668,9 @@ def follow(
     each step, the joint velocities J^+ xdot_d of the planned motion (damped like the
     controller's) may use at most ``joint_speed_share`` of each joint's velocity limit, the
     rest is left to the feedback and the null-space obstacle avoidance; (2) where a step
-    still had to scale the task down (velocity_scale < 1), the path parameter advances only
-    by that share of its step and g drops to 90 % of it; (3) where the velocity limits cut
-    the null-space motion (null_space_scale < 1) while the planned motion takes over half
+    still had to scale the task down (velocity_scale < 1, or the 3D safety layer's scale <
+    1), the path parameter advances only by that share of its step and g drops to 90 % of
+    it; (3) where the velocity limits cut the null-space motion (null_space_scale < 1) while the planned motion takes over half
     its share of some joint's limit, g drops by up to half, to leave the obstacle avoidance
     room; g recovers within ``recovery`` [s]. Slowing down cannot bring back a path that is
     out of reach: with a position error above ``lost_error`` [m] rules (2) and (3) are off,
@@ -689,7 +697,7 @@ def follow(
             sigma = math.sqrt(max(float(np.linalg.eigvalsh(gram)[0]), 0.0))
             damping2 = max_damping**2 * max(0.0, 1.0 - (sigma / threshold) ** 2)
             inverse = jac.T @ np.linalg.inv(gram + (damping2 + 1e-12) * np.eye(len(jac)))
-        planned = inverse @ ((ahead_x[1] - ahead_x[0]) / dt)
+        planned = inverse @ _padded(controller, (ahead_x[1] - ahead_x[0]) / dt)
         ratio = float(np.max(np.abs(planned) / vmax))
         use = max(min_slowdown, min(g, joint_speed_share / ratio if ratio > 0 else 1.0))
         tau_next = min(duration, tau + use * dt)
@@ -698,11 +706,13 @@ def follow(
             q, (path.at(np.interp(tau_next, times, path.s)) - xd) / dt, dt, target=xd
         )
         rows.append(
-            (q, step.qdot, xd, step.x, float(ahead_s[0]), step.velocity_scale,
-             step.null_space_scale, step.sigma_min, step.damping, step.position_limited, use)
+            (q, step.qdot, xd, step.x[:4], float(ahead_s[0]), step.velocity_scale,
+             step.null_space_scale, step.sigma_min, step.damping, step.position_limited, use,
+             safety_row(step.safety)[:5])
         )  # fmt: skip
         lost = float(np.max(np.abs(step.error[:3]))) > lost_error
-        scale = 1.0 if lost else step.velocity_scale
+        kept = step.velocity_scale * (1.0 if step.safety is None else step.safety.scale)
+        scale = 1.0 if lost else kept
         tau += scale * (tau_next - tau)
         # the null space is cut and the planned motion takes a good part of the limits
         crowded = step.null_space_scale < 1.0 and ratio * use > 0.5 * joint_speed_share
@@ -716,10 +726,11 @@ def follow(
     end_s, end_x = target_at(np.array([min(tau, duration)]))
     previous = rows[-1][3] if rows else None
     sigma = rows[-1][7] if rows else math.nan
-    achieved = controller.task_coordinates(q, previous=previous)
+    achieved = controller.task_coordinates(q, previous=_padded(controller, previous))[:4]
     rows.append(
-        (q, np.zeros_like(q), end_x[0], achieved, float(end_s[0]), 1.0, 1.0, sigma, 0.0, False, g)
-    )
+        (q, np.zeros_like(q), end_x[0], achieved, float(end_s[0]), 1.0, 1.0, sigma, 0.0, False, g,
+         final_safety_row(controller, q)[:5])
+    )  # fmt: skip
     cols = [np.array(c) for c in zip(*rows, strict=True)]
     return Tracking(
         times=start_time + dt * np.arange(len(rows)),
@@ -737,7 +748,17 @@ def follow(
         slowdown=cols[10],
         planned_duration=duration,
         wall_time=_time.perf_counter() - start,
+        clearance=cols[11][:, :4],
+        safety_scale=cols[11][:, 4],
     )
+
+
+def _padded(controller: JogController, x: np.ndarray | None) -> np.ndarray | None:
+    """Weld states [l, z, h, alpha] as the controller's states (tilt 0 appended for the
+    default five-coordinate task), for ``previous``."""
+    if x is None or len(x) == controller.dim:
+        return x
+    return np.append(x, np.zeros(controller.dim - len(x)))
 
 
 def _concat(first: Tracking, second: Tracking) -> Tracking:
@@ -760,6 +781,8 @@ def _concat(first: Tracking, second: Tracking) -> Tracking:
                 "damping",
                 "position_limited",
                 "slowdown",
+                "clearance",
+                "safety_scale",
             )
         },
         planned_duration=first.planned_duration + second.planned_duration,
@@ -1106,8 +1129,14 @@ def inspect_weld(
     )  # fmt: skip
     tracking = _concat(first, second)
     clearances = chain_clearances(robot.model, tracking.q, radius, obstacles)
-    # the arm is blocked where it is inside an inlet circle or reaches into the pipe wall
+    # blocked where a body is inside something in 3D (the safety layer's record of every
+    # step), or, without the safety layer, where the developed view has the chain inside an
+    # inlet circle or the pipe wall
     arm = np.minimum(clearances.minimum, clearances.lowest)
+    if np.all(np.isfinite(tracking.clearance)):
+        arm = np.minimum(
+            tracking.clearance[:, :3].min(axis=1), tracking.clearance[:, 3] + CONTACT_DEPTH
+        )
     cov = coverage(path, tracking, arm, settings.position_tolerance, settings.heading_tolerance)
     if settings.clearance_3d_period > 0 and obstacles:
         every = max(1, round(settings.clearance_3d_period / dt))
@@ -1271,10 +1300,22 @@ def inspection_report(inspection: Inspection) -> dict[str, Any]:
             ],
         },
     }
+    body = tr.clearance.min(axis=0)  # every control step, per body group
+    checked = bool(np.all(np.isfinite(tr.clearance)))
+    report["clearance"]["3d_every_step"] = {
+        "checked": checked,
+        **{
+            f"min_{name}_m": _num(float(v))
+            for name, v in zip(GroupClearance._fields, body, strict=True)
+        },
+        "slowed_steps": int(np.sum(tr.safety_scale < 1.0)),
+        "halted_steps": int(np.sum(tr.safety_scale == 0.0)),
+        "contact_depth_allowed_m": CONTACT_DEPTH,
+    }
     report["ok"] = bool(
         within
-        and value >= 0.0
-        and report["clearance"]["pipe_surface"]["min_height_m"] > 0.0
+        and checked
+        and not touches(GroupClearance(*body))
         and not report["joint_limits"]["crossed"]
         and fractions["inspected"] == 1.0
     )
@@ -1328,6 +1369,16 @@ def format_report(report: dict[str, Any]) -> str:
         )
     else:
         lines.append(f"clearance (3D): unavailable ({d3.get('reason', '')})")
+    e3 = c["3d_every_step"]
+    if e3["checked"]:
+        lines.append(
+            f"clearance (3D, every step): arm {_mm(e3['min_arm_m'])}, holder "
+            f"{_mm(e3['min_holder_m'])}, probe {_mm(e3['min_probe_m'])}, probe contact with "
+            f"the pipe {_mm(e3['min_contact_m'])}; {e3['slowed_steps']} steps slowed, "
+            f"{e3['halted_steps']} halted by the safety layer"
+        )
+    else:
+        lines.append("clearance (3D, every step): not checked (no safety layer)")
     jl = report["joint_limits"]
     lines.append(
         f"joint limits: min margin {jl['min_margin_rad']:.4f} rad ({jl['joint']}), "
