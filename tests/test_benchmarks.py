@@ -17,7 +17,8 @@ import pytest
 from conftest import random_configuration
 
 import robin_pin
-from robin_pin import CircularObstacle, JogController
+from robin_pin import REPORT_COORDINATES, CircularObstacle, JogController
+from robin_pin.tasks import DevelopedViewTask
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 RADIUS = 0.203
@@ -31,12 +32,22 @@ def _matlab_style():
     return module
 
 
-def eq11_options() -> dict:
-    """Controller options that leave the step as eq. (11) alone: no error feedback and, where
-    the controller has one, no Newton corrector after the step (the baseline has neither)."""
-    options = {"feedback_gain": 0.0}
-    if "corrector" in inspect.signature(JogController).parameters:
+def eq11_options(nv: int) -> dict:
+    """Controller options that leave the step as eq. (11) alone: the report's task (l, z, h,
+    alpha of ``ee``, no tilt), the plain least-norm inverse (every joint weighs 1), no 3D
+    safety layer, no error feedback and, where the controller has them, no Newton corrector
+    after the step and no link-height term w4 in w (the baseline has none of these)."""
+    options = {
+        "tasks": [DevelopedViewTask("ee", RADIUS, REPORT_COORDINATES)],
+        "joint_weights": [1.0] * nv,
+        "safety": None,
+        "feedback_gain": 0.0,
+    }
+    parameters = inspect.signature(JogController).parameters
+    if "corrector" in parameters:
         options["corrector"] = False
+    if "link_heights" in parameters:  # the w4 term of the links' heights: not the report's w
+        options["link_heights"] = False
     return options
 
 
@@ -67,7 +78,7 @@ def test_matlab_style_baseline_gives_the_controller_qdot(cells, margin, rng):
         except robin_pin.SingularityError:
             continue
         options = {"null_space_gain": 0.7, "margin": margin, **OPTIONS}
-        controller = JogController(robot, RADIUS, obstacles, 0.08, **options, **eq11_options())
+        controller = JogController(robot, RADIUS, obstacles, 0.08, **options, **eq11_options(robot.model.nv))
         baseline = matlab_style.MatlabStyleJog(params, obstacles, 0.08, cells=cells, **options)
         xdot = rng.normal(0.0, 0.02, 4)
         step = controller.step(q, xdot, 1e-6)

@@ -54,16 +54,24 @@ def ball_robot(radius: float) -> pin.RobotWrapper:
     return pin.RobotWrapper(model, collision, collision.copy())
 
 
-def box_to_line_distance(center, rotation, half, point, direction, iterations=4000) -> float:
-    """min over the box (centre, rotation, half sizes) of the distance to the line through
-    ``point`` along unit ``direction``: a convex QP, solved by projected gradient."""
+def cylinder_to_line_distance(
+    center, rotation, radius, half_length, point, direction, iterations=4000
+) -> float:
+    """min over the solid cylinder (centre, rotation, axis its local z, radius, half length)
+    of the distance to the line through ``point`` along unit ``direction``: a convex QP over
+    the cylinder's local coordinates s, solved by projected gradient (the projection onto
+    the cylinder clips s_z to the half length and s_xy to the disc)."""
     P = np.eye(3) - np.outer(direction, direction)
     A = P @ rotation
     b = P @ (center - point)
     step = 1.0 / (2.0 * np.linalg.norm(A, 2) ** 2)
     s = np.zeros(3)
     for _ in range(iterations):
-        s = np.clip(s - step * 2.0 * A.T @ (A @ s + b), -half, half)
+        s = s - step * 2.0 * A.T @ (A @ s + b)
+        s[2] = min(max(s[2], -half_length), half_length)
+        across = math.hypot(s[0], s[1])
+        if across > radius:
+            s[:2] *= radius / across
     return float(np.linalg.norm(A @ s + b)), center + rotation @ s
 
 
@@ -139,19 +147,24 @@ def test_ball_penetration_is_negative(environment):
         assert c.in_contact
 
 
-def test_probe_box_against_the_pipe_and_an_inlet(full_robot, rng):
-    """The probe box ee_0 of the full robot at random poses: coal against an independent
-    convex QP (box to the pipe axis line, and to the inlet axis line)."""
+def test_probe_cylinder_against_the_pipe_and_an_inlet(full_robot, rng):
+    """The probe cylinder ee_0 of the full robot at random poses: coal against an independent
+    convex QP (cylinder to the pipe axis line, and to the inlet axis line)."""
     inlet = Inlet(0.0, 0.55, 0.06)
     env = Environment(R, [inlet])
     model = ClearanceModel(full_robot, env)
     geometry = full_robot.collision_model.geometryObjects[
         full_robot.collision_model.getGeometryId("ee_0")
     ]
-    half = np.array([geometry.geometry.halfSide]).reshape(3)
+    probe = geometry.geometry
+    assert isinstance(probe, coal.Cylinder)
+    # the URDF's probe: diameter 0.4 L7, length 0.3 L7 (L7 = 0.1 m by default)
+    L7 = robin_pin.default_parameters()["L7"]
+    assert probe.radius == pytest.approx(0.2 * L7) and probe.halfLength == pytest.approx(0.15 * L7)
+    size = (probe.radius, probe.halfLength)
     data = full_robot.model.createData()
     gdata = full_robot.collision_model.createData()
-    box_id = full_robot.collision_model.getGeometryId("ee_0")
+    probe_id = full_robot.collision_model.getGeometryId("ee_0")
     placement = inlet_placement(R, inlet)
     axis_point = placement.translation
     axis = placement.rotation[:, 2]
@@ -161,16 +174,22 @@ def test_probe_box_against_the_pipe_and_an_inlet(full_robot, rng):
         q = np.clip(q, full_robot.model.lowerPositionLimit, full_robot.model.upperPositionLimit)
         pin.framesForwardKinematics(full_robot.model, data, q)
         pin.updateGeometryPlacements(full_robot.model, data, full_robot.collision_model, gdata)
-        box = gdata.oMg[box_id]
+        cylinder = gdata.oMg[probe_id]
+        ee = data.oMf[full_robot.model.getFrameId("ee")]  # the probe: on z_e, in front of ee
+        z_e = ee.rotation[:, 2]
+        np.testing.assert_allclose(cylinder.rotation[:, 2], z_e, atol=1e-12)
+        np.testing.assert_allclose(
+            cylinder.translation, ee.translation + probe.halfLength * z_e, atol=1e-12
+        )
         c = model.distances(q)
-        to_pipe, _ = box_to_line_distance(
-            box.translation, box.rotation, half, np.zeros(3), np.array([0.0, 0.0, 1.0])
+        to_pipe, _ = cylinder_to_line_distance(
+            cylinder.translation, cylinder.rotation, *size, np.zeros(3), np.array([0.0, 0.0, 1.0])
         )
         if to_pipe - R > 1e-4:  # outside the pipe: the signed distance is the QP's
             assert c.per_pair[("ee_0", PIPE)] == pytest.approx(to_pipe - R, abs=1e-6)
             checked += 1
-        to_axis, nearest = box_to_line_distance(
-            box.translation, box.rotation, half, axis_point, axis
+        to_axis, nearest = cylinder_to_line_distance(
+            cylinder.translation, cylinder.rotation, *size, axis_point, axis
         )
         along = float((nearest - axis_point) @ axis)
         if to_axis - inlet.radius > 1e-4 and abs(along) < 0.5 * (R + inlet.height) - 0.05:

@@ -318,7 +318,8 @@ def test_the_held_target_is_the_controllers_copy(full_robot, rng, compiled):
     controller = JogController(full_robot, RADIUS, tasks=tasks)
     q, still = random_configuration(full_robot, rng, 0.3), np.zeros(4)
     step = controller.step(q, still, 0.01)
-    target = step.x + np.array([0.0, 0.01, 0.0, 0.0])
+    assert step.x.shape == (5,)  # l, z, h, alpha and the tilt (held like the others)
+    target = step.x + np.array([0.0, 0.01, 0.0, 0.0, 0.0])
     step = controller.step(step.q, still, 0.01, target=target)
     held = step.x + step.error  # the target the controller holds
     target += 0.5  # the caller reuses its buffer
@@ -334,7 +335,7 @@ def test_a_target_that_overflows_the_command_is_named_and_changes_nothing(
     controller = JogController(full_robot, RADIUS, tasks=tasks)
     q, still = random_configuration(full_robot, rng, 0.3), np.zeros(4)
     first = controller.step(q, still, 0.01)
-    far = first.x + np.array([1e308, 0.0, 0.0, 0.0])
+    far = first.x + np.array([1e308, 0.0, 0.0, 0.0, 0.0])
     with pytest.raises(robin_pin.ConfigurationError, match=r"overflows: xdot = .*, e = \["):
         controller.step(first.q, still, 0.01, target=far)
     step = controller.step(first.q, still, 0.01)  # holds what it held before

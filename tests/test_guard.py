@@ -55,6 +55,12 @@ def toward_inlet(scenario, robot, index: int = 1) -> tuple[np.ndarray, int]:
     return np.array([*(SPEED * direction), 0.0, 0.0]), round(distance / SPEED / scenario.dt)
 
 
+def guarded_only(scenario, robot, **options):
+    """The seed controller without its 3D safety layer: the guard under test is the only
+    protection (the layer would hold the probe off the inlet before the guard acts)."""
+    return scenario.controller(robot, safety=None, **options)
+
+
 def jog(controller, q, xdot, steps, dt):
     """Configurations (steps + 1, n) and the JogSteps of holding ``xdot`` from ``q``."""
     qs, out = [q], []
@@ -72,7 +78,7 @@ def into_inlet(seed):
     scenario, robot = seed
     xdot, steps = toward_inlet(scenario, robot)
     guard = ClearanceGuard.for_scenario(scenario, robot)
-    controller = scenario.controller(robot, guard=guard)
+    controller = guarded_only(scenario, robot, guard=guard)
     qs, result = jog(controller, scenario.start_configuration(robot), xdot, steps, scenario.dt)
     return guard, controller, xdot, qs, result
 
@@ -84,9 +90,12 @@ def test_without_a_guard_the_probe_enters_inlet_1(seed, truth):
     scenario, robot = seed
     xdot, steps = toward_inlet(scenario, robot)
     start = scenario.start_configuration(robot)
-    qs, _ = jog(scenario.controller(robot), start, xdot, steps, scenario.dt)
+    qs, _ = jog(guarded_only(scenario, robot), start, xdot, steps, scenario.dt)
     end = truth.distances(qs[-1])
     assert end.per_obstacle["inlet_1"] < -0.02  # centimetres deep into the branch
+    # the controller's own 3D safety layer (on by default) keeps it out
+    qs, _ = jog(scenario.controller(robot), start, xdot, steps, scenario.dt)
+    assert truth.distances(qs[-1]).per_obstacle["inlet_1"] > 0.0
 
 
 def test_guard_keeps_the_exact_clearance_above_stop(into_inlet, truth):
@@ -134,8 +143,8 @@ def test_motion_away_is_free_after_the_guard_held_the_arm(into_inlet, truth, see
     scenario, robot = seed
     _, _, xdot, qs, _ = into_inlet
     # against the inlets alone, backing off is entirely free
-    controller = scenario.controller(
-        robot, guard=ClearanceGuard(inlets_only(scenario, robot, truth))
+    controller = guarded_only(
+        scenario, robot, guard=ClearanceGuard(inlets_only(scenario, robot, truth))
     )
     back, steps = jog(controller, qs[-1], -xdot, 40, scenario.dt)
     assert all(step.guard.scale == 1.0 for step in steps)
@@ -143,8 +152,8 @@ def test_motion_away_is_free_after_the_guard_held_the_arm(into_inlet, truth, see
     assert np.all(np.diff(inlet) > 0.0)
     assert inlet[-1] - inlet[0] > 0.5 * 40 * SPEED * scenario.dt
     # against the whole plant the same motion brings the probe back towards the main pipe
-    # (8-9 mm): that pair slows it, inlet_1 (the pair it leaves) never does, nothing halts it
-    controller = scenario.controller(robot, guard=ClearanceGuard.for_scenario(scenario, robot))
+    # (3-4 mm): that pair slows it, inlet_1 (the pair it leaves) never does, nothing halts it
+    controller = guarded_only(scenario, robot, guard=ClearanceGuard.for_scenario(scenario, robot))
     back, steps = jog(controller, qs[-1], -xdot, 40, scenario.dt)
     assert all(step.guard.scale > 0.3 for step in steps)
     assert all(step.guard.closest == "ee - pipe" for step in steps if step.guarded)
@@ -157,10 +166,13 @@ def test_a_halted_arm_stays_put_and_can_always_move_away(into_inlet, truth, seed
     _, _, xdot, qs, _ = into_inlet
     q = qs[-1]
     here = truth.distances(q).per_obstacle["inlet_1"]
-    # a guard whose halt distance (5 mm) is beyond the probe's clearance to inlet_1 (2 mm):
-    # no approach at all
-    guard = ClearanceGuard(ClearanceModel(robot, Environment.from_scenario(scenario)), 0.02, 0.005)
-    controller = scenario.controller(robot, guard=guard)
+    # a guard whose halt distance (3 mm) is beyond the probe's clearance to inlet_1 (2 mm):
+    # no approach at all; and short of its clearance to the pipe (3.5 mm: the round probe's
+    # underside is 0.2 L7 below z_e), which the motion away keeps level
+    stop = 0.003
+    assert here < stop < truth.distances(q).per_obstacle[PIPE]
+    guard = ClearanceGuard(ClearanceModel(robot, Environment.from_scenario(scenario)), 0.02, stop)
+    controller = guarded_only(scenario, robot, guard=guard)
     for _ in range(3):
         step = controller.step(q, xdot, scenario.dt)
         assert step.guarded and step.guard.scale == 0.0
@@ -172,8 +184,8 @@ def test_a_halted_arm_stays_put_and_can_always_move_away(into_inlet, truth, seed
     assert all(s.guard.scale > 0.0 for s in steps)
     assert truth.distances(away[-1]).per_obstacle["inlet_1"] > here + 1e-4
     # the same with the inlets alone: scale 1
-    guard = ClearanceGuard(inlets_only(scenario, robot, truth), 0.02, 0.005)
-    controller = scenario.controller(robot, guard=guard)
+    guard = ClearanceGuard(inlets_only(scenario, robot, truth), 0.02, stop)
+    controller = guarded_only(scenario, robot, guard=guard)
     assert controller.step(q, xdot, scenario.dt).guard.scale == 0.0
     _, steps = jog(controller, q, -xdot, 10, scenario.dt)
     assert all(s.guard.scale == 1.0 for s in steps)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import example_robot_data
 import numpy as np
 import pytest
@@ -42,9 +44,12 @@ def test_achieved_velocity_is_the_command(full_robot, rng):
         step = ctrl.step(q, xdot, DT)
         assert not (step.damped or step.velocity_limited or step.position_limited)
         achieved = (ctrl.task_coordinates(step.q) - ctrl.task_coordinates(q)) / DT
-        np.testing.assert_allclose(achieved * DT, xdot * DT, atol=1e-10)  # the step does it
+        commanded = np.append(xdot, 0.0)  # l, z, h, alpha as commanded, the tilt held
+        np.testing.assert_allclose(achieved * DT, commanded * DT, atol=1e-10)  # the step does it
         uncorrected = seed_controller(full_robot, corrector=False).step(q, xdot, DT)
-        np.testing.assert_allclose(ctrl.task_jacobian(q) @ uncorrected.qdot, xdot, atol=1e-10)
+        np.testing.assert_allclose(
+            ctrl.task_jacobian(q) @ uncorrected.qdot, commanded, atol=1e-10
+        )
 
 
 def test_null_space_motion_leaves_the_task_still(full_robot, rng):
@@ -64,6 +69,9 @@ def test_internal_reconfiguration_climbs_w_with_the_probe_still(full_robot):
     probe = seed_controller(full_robot)
     q = full_robot.q0.copy()
     l8, z8, _ = probe.objective_terms(q).points[2]  # put an inlet over dh_8
+    # the report's form (margin 0: its terms switch on at the circle, the null-space motion
+    # jumps there): without the 3D safety layer, whose acceleration limit would shorten those
+    # jumps after the corrector and let the held probe drift (tens of micrometres)
     ctrl = JogController(
         full_robot,
         RADIUS,
@@ -72,6 +80,7 @@ def test_internal_reconfiguration_climbs_w_with_the_probe_still(full_robot):
         height_weights=20.0,
         obstacle_weights=200.0,
         margin=0.0,
+        safety=None,
     )
     x0 = ctrl.task_coordinates(q)
     values = [ctrl.objective(q)]
@@ -97,7 +106,9 @@ def test_jogged_coordinate_moves_and_the_others_are_held(full_robot):
 
 
 def test_step_never_crosses_a_position_limit(full_robot):
-    ctrl = seed_controller(full_robot, optimize=False)
+    # no null-space term steers the arm round the inlets: the 3D safety layer would halt it
+    # at inlet_0 long before a joint reaches its limit
+    ctrl = seed_controller(full_robot, optimize=False, safety=None)
     q = full_robot.q0.copy()
     upper = full_robot.model.upperPositionLimit
     lower = full_robot.model.lowerPositionLimit
@@ -118,7 +129,8 @@ def test_velocity_limits_scale_the_task_and_keep_its_direction(full_robot, rng):
     assert step.velocity_limited
     assert np.all(np.abs(step.qdot) <= full_robot.model.velocityLimit * (1 + 1e-12))
     achieved = ctrl.task_jacobian(q) @ step.qdot
-    np.testing.assert_allclose(achieved, step.velocity_scale * xdot, rtol=1e-9, atol=1e-12)
+    commanded = np.append(xdot, 0.0)  # the tilt held
+    np.testing.assert_allclose(achieved, step.velocity_scale * commanded, rtol=1e-9, atol=1e-12)
 
 
 def test_step_stays_bounded_at_a_singular_pose():
@@ -132,7 +144,13 @@ def test_step_stays_bounded_at_a_singular_pose():
 
 
 def test_alternative_controller_gives_minimal_norm_velocities(alternative_robot, rng):
-    ctrl = alternative_controller(alternative_robot, corrector=False)  # eq. (12) as is
+    # eq. (12) as is: the plain least-norm inverse (every joint weighs 1), no 3D safety layer
+    ctrl = alternative_controller(
+        alternative_robot,
+        corrector=False,
+        joint_weights=[1.0] * alternative_robot.model.nv,
+        safety=None,
+    )
     for q in (random_configuration(alternative_robot, rng, 0.5) for _ in range(5)):
         xdot = rng.normal(scale=0.02, size=5)
         ctrl.reset()
@@ -177,14 +195,16 @@ def test_conventional_controller_holds_heights_and_leaves_q7(conventional_robot,
 def test_generic_robot_from_example_robot_data_jogs_round_a_pipe():
     ur5 = example_robot_data.load("ur5")
     radius = 0.15
-    ctrl = JogController(
-        ur5,
-        radius,
-        [CircularObstacle(0.3, 0.2, 0.05)],
-        h_star=0.2,
-        frame="tool0",
-        points=("forearm_link", "wrist_1_link", "wrist_3_link"),
-    )
+    options = {
+        "h_star": 0.2,
+        "frame": "tool0",
+        "points": ("forearm_link", "wrist_1_link", "wrist_3_link"),
+    }
+    obstacles = [CircularObstacle(0.3, 0.2, 0.05)]
+    # the 3D safety layer takes boxes and cylinders only, not the UR5's meshes: said clearly
+    with pytest.raises(robin_pin.ParameterError, match="BVHModel.* is not supported"):
+        JogController(ur5, radius, obstacles, **options)
+    ctrl = JogController(ur5, radius, obstacles, safety=None, **options)
     q = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
     x0 = ctrl.task_coordinates(q)
     assert x0[2] > 0  # the tool is above the pipe surface
@@ -192,15 +212,24 @@ def test_generic_robot_from_example_robot_data_jogs_round_a_pipe():
     for _ in range(199):
         step = ctrl.step(step.q, np.array([0.01, 0.0, 0.0, 0.0]), DT)
     x1 = ctrl.task_coordinates(step.q, previous=x0)
-    np.testing.assert_allclose(x1 - x0, [0.01 * 200 * DT, 0, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(x1 - x0, [0.01 * 200 * DT, 0, 0, 0, 0], atol=1e-9)  # tilt held
 
 
 def test_seed_scenario_keeps_every_point_and_link_out_of_the_obstacles():
     scenario = robin_pin.load_scenario("seed")
-    on = summarize(run_scenario(scenario, optimize=True))
-    off = summarize(run_scenario(scenario, optimize=False))
+    shipped = summarize(run_scenario(scenario, optimize=True))  # with the 3D safety layer
+    assert shipped.min_clearance > 0.0
+    # the developed-view objective alone (no 3D safety layer, which would hold the arm off the
+    # inlets on its own, and whose joint acceleration limits make the jogged coordinates lag
+    # the command's steps): with the null-space term the arm stays out and the task is done
+    # exactly, without it the arm does hit them
+    report = dataclasses.replace(
+        scenario, controller_options={**scenario.controller_options, "safety": None}
+    )
+    on = summarize(run_scenario(report, optimize=True))
+    off = summarize(run_scenario(report, optimize=False))
     assert on.min_clearance > 0.0
-    assert off.min_clearance < 0.0  # without the null-space term the arm does hit them
+    assert off.min_clearance < 0.0
     assert max(on.task_error.values()) < 1e-6
     assert on.max_height_error < off.max_height_error
 
@@ -211,7 +240,7 @@ def test_seed_scenario_keeps_every_point_and_link_out_of_the_obstacles():
         (
             lambda c, q: c.step(q, np.zeros(3), DT),
             robin_pin.ConfigurationError,
-            r"xdot must have shape \(4,\), got shape \(3,\)",
+            r"xdot must have shape \(5,\), got shape \(3,\)",  # l, z, h, alpha, tilt
         ),
         (
             lambda c, q: c.step(q, [0, np.nan, 0, 0], DT),

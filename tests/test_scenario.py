@@ -77,7 +77,7 @@ def test_csv_holds_joints_coordinates_and_recomputable_clearances(tmp_path):
         )
         assert float(row["link_clearance"]) == pytest.approx(terms.link_clearance.min(), abs=1e-12)
         f = robin_pin.developed_view(robot.framePlacement(q, robot.model.getFrameId("ee")), 0.203)
-        np.testing.assert_allclose([float(row[k]) for k in ("z", "h", "alpha")], f[1:], atol=1e-12)
+        np.testing.assert_allclose([float(row[k]) for k in ("z", "h", "alpha")], f[1:4], atol=1e-12)
 
 
 BAD_EDITS = {

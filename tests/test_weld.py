@@ -236,7 +236,7 @@ def test_csv_replayed_through_independent_kinematics(inspected, welds, name, tmp
     period = 2 * math.pi * R
     for i in range(0, len(t), 7):
         frames, ee = dh_forward("full", params, q[i])
-        x = developed_view_reference(ee, R)
+        x = developed_view_reference(ee, R)[:4]  # the report's l, z, h, alpha
         for ref, label in ((reported[i], "reported"), (planned[i], "planned")):
             d = x - ref
             d[0] = wrap(d[0], period)
