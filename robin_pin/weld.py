@@ -673,9 +673,10 @@ def follow(
     it; (3) where the velocity limits cut the null-space motion (null_space_scale < 1)
     while the planned motion takes over half its share of some joint's limit, g drops by up
     to half, to leave the obstacle avoidance room; g recovers within ``recovery`` [s].
-    Slowing down cannot bring back a path that is out of reach: with a position error above ``lost_error`` [m] rules (2) and (3) are off,
-    and the trajectory ends after ``max_stretch`` times the planned duration (+ 1 s) even
-    if the path is not done (:attr:`Tracking.s` then ends short of it)."""
+    Slowing down cannot bring back a path that is out of reach: with a position error above
+    ``lost_error`` [m] rules (2) and (3) are off, and the trajectory ends after
+    ``max_stretch`` times the planned duration (+ 1 s) even if the path is not done
+    (:attr:`Tracking.s` then ends short of it)."""
     start = _time.perf_counter()
     duration = float(times[-1])
     tau, g = 0.0, 1.0
