@@ -15,7 +15,8 @@ left on (as in a control loop); the per-call loop overhead (about 0.05 us) is no
 Cases (``--list``):
 
 - ``step``: the full ``JogController.step`` of the seed scenario (13 DoF, its 2 obstacles,
-  null-space term on, damping and limits checked);
+  null-space term on, damping and limits checked, the 3D safety layer on);
+- ``step.no3d``: the same step with the 3D safety layer off (``safety=None``);
 - ``part.*``: its pieces, called on the same inputs. In the sum: Pinocchio's kinematics
   (``computeJointJacobians`` + ``updateFramePlacements``, the library calls the step
   makes), the compiled plan (``JogController._developed_view_kernel``: input checks,
@@ -80,6 +81,7 @@ FLAGS = ("velocity_scaled", "null_space_scaled", "position_limited", "damped")
 def case_names() -> list[str]:
     return [
         "step",
+        "step.no3d",
         *(f"part.{p}" for p in PARTS),
         "baseline.matlab",
         "baseline.pink",
@@ -212,10 +214,11 @@ def step_case(controller, inputs, dt, budget, quick, info):
     info["nq"] = controller.model.nq
     info["obstacles"] = len(controller.objective_function.obstacles)
     info["points"] = len(controller.points)
-    step = controller.step
+    step, reset = controller.step, controller.reset
 
-    def fn(i):
+    def fn(i):  # each input a new start: the poses are 10 steps apart, not one run
         q, xdot = inputs[i]
+        reset()
         step(q, xdot, dt)
 
     return measure(fn, len(inputs), budget, quick)
@@ -450,6 +453,10 @@ def worker(name: str, budget: float, quick: bool) -> dict:
     if name == "step" or name.startswith("dof."):
         stats = step_case(controller, inputs, dt, budget, quick, info)
         info["active_pairs"] = active_pairs(controller, inputs)
+    elif name == "step.no3d":  # the same step with the 3D safety layer off
+        controller = scenario.controller(robot, safety=None)
+        stats = step_case(controller, inputs, dt, budget, quick, info)
+        info["seam"] = "the step with safety=None (no 3D layer)"
     elif name.startswith("obstacles."):
         from robin_pin import JogController
 
@@ -524,6 +531,9 @@ def summarize(results: dict) -> dict:
         b = _median(results, f"baseline.{base}")
         if step is not None and b is not None:
             summary[f"step_over_{base}"] = step / b
+    plain = _median(results, "step.no3d")
+    if step is not None and plain is not None:
+        summary["step_over_no3d"] = step / plain
     for stat in ("median", "min"):  # the minima resist other processes sharing the CPUs
         key = f"{stat}_us"
         obstacles = {n: results.get(f"obstacles.{n}", {}).get(key) for n in OBSTACLE_COUNTS}
@@ -596,6 +606,11 @@ def table(results: dict, summary: dict) -> str:
             f"{ratios[0]:>8}{ratios[1]:>9}{ratios[2]:>8}  {'; '.join(notes)}"
         )
     lines.append("")
+    if "step_over_no3d" in summary:
+        lines.append(
+            f"the 3D safety layer: step / step.no3d = {summary['step_over_no3d']:.2f} "
+            "(issue 11's target: at most 1.5)"
+        )
     if "step_over_matlab" in summary:
         lines.append(f"step is {1 / summary['step_over_matlab']:.1f}x faster than matlab-style")
     if "step_over_pink" in summary:

@@ -695,7 +695,9 @@ class JogController:
         alpha, tilt) the report's four coordinates are taken too, with tilt rate 0 (a
         command: tilt held) or tilt 0 (a target: the probe flat)."""
         if self._report_form and np.shape(values) == (self.dim - 1,):
-            values = np.append(np.asarray(values, dtype=float), 0.0)
+            padded = np.zeros(self.dim)
+            padded[:-1] = as_vector(values, self.dim - 1, name)
+            values = padded
         return _kernel_vector(values, self.dim, name)
 
     def _continued_velocity(self, q: np.ndarray, dt: float) -> np.ndarray:

@@ -59,10 +59,13 @@ from robin_pin.kinematics import placement_table, support_mask
 from robin_pin.objective import CircularObstacle
 from robin_pin.safety_report import CONTACT, GROUPS, GroupClearance, SafetyReport
 from robin_pin.scene import Box, Cylinder
+from robin_pin.solver import damped_inverse
 
 #: A pair farther than this beyond its d_s and the influence zone [m] is only bounded (by
 #: its bounding sphere: one distance call), not solved; its distance is then a lower bound.
 FAR = 0.02
+#: Resolution of the largest share s of the task motion that the null space can make safe.
+BISECTION_TOLERANCE = 1.0 / 64.0
 #: Tolerance [m/s] on a damper inequality.
 RATE_TOLERANCE = 1e-9
 
@@ -338,7 +341,7 @@ class SafetyLayer:
             table, rows, self._data.J, qdot, previous_qdot, dt, *self._static, *self._buffers
         )
         distances, group_min = self._buffers[0], self._buffers[6]
-        clearance = GroupClearance(*(float(v) for v in group_min))
+        clearance = GroupClearance(*group_min.tolist())
         name, nearest = self._pairs.names[closest], float(distances[closest])
         if not violated:
             return qdot, SafetyReport(1.0, False, "", name, nearest, clearance)
@@ -394,15 +397,29 @@ def _excess(qdot, previous, acceleration, dt):  # pragma: no cover - compiled
     return worst
 
 
-def _null_projector(jac: np.ndarray, free: np.ndarray) -> np.ndarray:
+@njit(cache=True)
+def _null_projector(jac, free):  # pragma: no cover - compiled
     """The null-space projector N = F - J_f^T (J_f J_f^T)^+ J_f (n, n) of the task Jacobian
     ``jac`` (m, n) over the ``free`` joints (F = diag(free), J_f = J F): J N = 0, and N v
     is the least change in the null space (unweighted, like the objective's null-space
-    term: the joint weights shape the task motion only)."""
-    f = free.astype(float)
-    jf = jac * f
-    inverse = np.linalg.pinv(jf @ jf.T, rcond=1e-10, hermitian=True)
-    return np.diag(f) - jf.T @ inverse @ jf
+    term: the joint weights shape the task motion only). Singular task directions are
+    dropped (:func:`robin_pin.solver.damped_inverse` without damping)."""
+    m, n = jac.shape
+    columns = np.flatnonzero(free)
+    inverse = damped_inverse(jac, columns, np.ones(n), 0.0, 0.0)[0]
+    out = np.zeros((n, n))
+    jf = np.zeros((m, n))
+    for col in columns:
+        out[col, col] = 1.0
+        jf[:, col] = jac[:, col]
+    weights = inverse @ jf  # (m, n)
+    for a in columns:
+        for b in columns:
+            total = 0.0
+            for r in range(m):
+                total += jf[r, a] * weights[r, b]
+            out[a, b] -= total
+    return out
 
 
 def _feasible(qdot, A, bound, q, limits, dt) -> bool:
@@ -416,11 +433,12 @@ def _feasible(qdot, A, bound, q, limits, dt) -> bool:
     return not (np.any(step > upper + 1e-12) or np.any(step < lower - 1e-12))
 
 
-def _null_fix(qdot, N, A, bound):
+def _null_fix(qdot, N, A, bound, lam):
     """qdot + delta with delta the least change in the null space (delta = N y) that meets
-    every damper A (qdot + delta) >= bound (:func:`_least_change`), or None."""
+    every damper A (qdot + delta) >= bound (:func:`_least_change`, warm-started from and
+    updating the multipliers ``lam`` (k,)), or None."""
     G = A @ N
-    delta = _least_change(G, bound - A @ qdot)
+    delta = _least_change(G, bound - A @ qdot, lam)
     current = qdot + N @ delta
     if np.any(A @ current < bound - 1e-7):
         return None
@@ -428,18 +446,20 @@ def _null_fix(qdot, N, A, bound):
 
 
 @njit(cache=True)
-def _least_change(G, need):  # pragma: no cover - compiled
-    """The least-norm y (n,) with G y >= need (k,), by Hildreth's dual coordinate ascent
-    (converges for any consistent set, redundant rows included); stops when no row is
-    violated by more than 1e-10 or after 500 sweeps (the caller checks the result)."""
-    k, n = G.shape
-    lam = np.zeros(k)
-    y = np.zeros(n)
+def _least_change(G, need, lam):  # pragma: no cover - compiled
+    """The least-norm y (n,) with G y >= need (k,), by Hildreth's dual coordinate ascent on
+    the multipliers ``lam`` (k,) >= 0 (updated in place: a warm start for a similar
+    problem; it converges for any consistent set, redundant rows included); stops when no
+    row is violated by more than 1e-9, when a sweep changes y by less than 1e-12 (an
+    inconsistent set stalls), or after 200 sweeps (the caller checks the result)."""
+    k = G.shape[0]
     norms = np.empty(k)
     for i in range(k):
         norms[i] = G[i] @ G[i]
-    for _ in range(500):
-        worst = 0.0
+        lam[i] = max(lam[i], 0.0)
+    y = G.T @ lam
+    for _ in range(200):
+        worst, moved = 0.0, 0.0
         for i in range(k):
             if norms[i] < 1e-18:
                 continue
@@ -448,8 +468,9 @@ def _least_change(G, need):  # pragma: no cover - compiled
             if step != 0.0:
                 lam[i] += step
                 y += step * G[i]
+                moved = max(moved, abs(step) * math.sqrt(norms[i]))
             worst = max(worst, gap)
-        if worst < 1e-10:
+        if worst < 1e-9 or moved < 1e-12:
             break
     return y
 
@@ -463,8 +484,10 @@ def _resolve(qdot, jac, free, A, bound, q, limits, dt):
     task = qdot - N @ qdot
     binding = int(np.argmin(A @ qdot - bound))
 
+    lam = np.zeros(A.shape[0])  # the multipliers, carried from one attempt to the next
+
     def attempt(base):
-        candidate = _null_fix(base, N, A, bound)
+        candidate = _null_fix(base, N, A, bound, lam)
         ok = candidate is not None and _feasible(candidate, A, bound, q, limits, dt)
         return candidate if ok else None
 
@@ -474,7 +497,7 @@ def _resolve(qdot, jac, free, A, bound, q, limits, dt):
             return best, 1.0, -1
     best, lo, hi = attempt(0.0 * task), 0.0, 1.0
     if best is not None:
-        while hi - lo > 1e-3:
+        while hi - lo > BISECTION_TOLERANCE:
             middle = 0.5 * (lo + hi)
             candidate = attempt(middle * task)
             if candidate is None:
@@ -518,16 +541,26 @@ def _pair_distances(
         reach[k] = 0.5 * math.sqrt(half) + ends[k, 6]
     for p in range(kinds.size):
         i, j = first[p], second[p]
-        if kinds[p] == _SOLID:
+        if kinds[p] == _SOLID and solids[j, 0] == PIPE:  # the main pipe in closed form, inline
+            ax, ay, bx, by = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
+            vx, vy = bx - ax, by - ay
+            v2 = vx * vx + vy * vy
+            t = min(max(-(ax * vx + ay * vy) / v2, 0.0), 1.0) if v2 > 0.0 else 0.0
+            x, y = ax + t * vx, ay + t * vy
+            rho = math.sqrt(x * x + y * y)
+            witness[p, 0], witness[p, 1], witness[p, 2] = x, y, a[i, 2] + t * (b[i, 2] - a[i, 2])
+            normals[p, 0], normals[p, 1] = (x / rho, y / rho) if rho > 0.0 else (1.0, 0.0)
+            normals[p, 2] = 0.0
+            distances[p] = rho - solids[j, 1] - ends[i, 6]
+        elif kinds[p] == _SOLID:
             row = solids[j]
-            if int(row[0]) != PIPE:
-                x = 0.5 * (a[i, 0] + b[i, 0])
-                y = 0.5 * (a[i, 1] + b[i, 1])
-                z = 0.5 * (a[i, 2] + b[i, 2])
-                bound = solid_value(row, x, y, z) - reach[i]
-                if bound > allowance[p] + far:
-                    distances[p] = bound
-                    continue
+            x = 0.5 * (a[i, 0] + b[i, 0])
+            y = 0.5 * (a[i, 1] + b[i, 1])
+            z = 0.5 * (a[i, 2] + b[i, 2])
+            bound = solid_value(row, x, y, z) - reach[i]
+            if bound > allowance[p] + far:
+                distances[p] = bound
+                continue
             distances[p] = capsule_solid(row, a[i], b[i], ends[i, 6], witness[p, :3], normals[p])
         else:
             gap = 0.0  # of the bounding spheres
@@ -547,7 +580,8 @@ def _pair_distances(
 def _rate_row(
     joint_jacobians, kind, first, second, support, witness, normal, row
 ):  # pragma: no cover
-    """Writes d(distance)/dq of one pair into ``row`` (n,) (zeroed first)."""
+    """Writes d(distance)/dq of one pair into ``row`` (n,): n . v of the witness point on
+    the first body, minus that of the second for a body pair."""
     row[:] = 0.0
     point_rate_row(joint_jacobians, support[first], witness[:3], normal, row, 1.0)
     if kind == _BODY:
@@ -583,11 +617,10 @@ def _check(
         distances, witness, normals,
     )  # fmt: skip
     n = joint_jacobians.shape[1]
-    moving = previous_qdot.size > 0
+    previous = previous_qdot if previous_qdot.size else np.zeros(n)
     stop_time = dt
-    if moving:
-        for col in range(n):
-            stop_time = max(stop_time, 0.5 * abs(previous_qdot[col]) / acceleration[col] + dt)
+    for col in range(n):
+        stop_time = max(stop_time, 0.5 * abs(previous[col]) / acceleration[col] + dt)
     count, closest, closest_gap, violated = 0, 0, np.inf, False
     group_min[:] = np.inf
     for p in range(kinds.size):
@@ -600,12 +633,11 @@ def _check(
         row = A[count]
         _rate_row(joint_jacobians, kinds[p], first[p], second[p], support, witness[p],
                   normals[p], row)  # fmt: skip
-        d_s, rate, planned = allowance[p], 0.0, 0.0
+        rate, planned = 0.0, 0.0
         for col in range(n):
             planned += row[col] * qdot[col]
-            if moving:
-                rate += row[col] * previous_qdot[col]
-        d_s += max(-rate, 0.0) * stop_time
+            rate += row[col] * previous[col]
+        d_s = allowance[p] + max(-rate, 0.0) * stop_time
         gap = d - d_s
         if gap >= influence:
             continue
