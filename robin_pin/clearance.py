@@ -45,6 +45,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from robin_pin.bodies import ON_PIPE_LINKS
 from robin_pin.checks import real
 from robin_pin.exceptions import ParameterError
 from robin_pin.jog import GuardReport
@@ -53,9 +54,17 @@ from robin_pin.objective import CircularObstacle
 
 #: Name of the main pipe among the environment objects.
 PIPE = "pipe"
-#: (link, environment object) pairs excluded by default: the rail ring and the carriage
-#: sit on the pipe by design. Links the robot does not have are skipped.
-DEFAULT_EXCLUDE: tuple[tuple[str, str], ...] = (("dh_0", PIPE), ("cell_1", PIPE))
+#: (link, environment object) pairs excluded by default: the rail ring and the links whose
+#: distance to the pipe no joint changes (:data:`robin_pin.bodies.ON_PIPE_LINKS`: the
+#: carriage and the radial post of joint 2). Links the robot does not have are skipped.
+DEFAULT_EXCLUDE: tuple[tuple[str, str], ...] = (
+    ("dh_0", PIPE),
+    *((link, PIPE) for link in ON_PIPE_LINKS),
+)
+#: The guard's default exclusions: :data:`DEFAULT_EXCLUDE`, and the probe (``ee``) and its
+#: holder link (``ee_link``) against the main pipe: they work at its surface, where the
+#: JOG's 3D safety layer keeps them (the probe's face touching at most, the holder at d_s).
+GUARD_EXCLUDE: tuple[tuple[str, str], ...] = (*DEFAULT_EXCLUDE, ("ee", PIPE), ("ee_link", PIPE))
 #: How far a branch stands out above the main pipe surface by default [m].
 DEFAULT_INLET_HEIGHT = 0.5
 #: Length of the main pipe cylinder by default [m], centred on z = 0.
@@ -91,11 +100,12 @@ class Inlet:
         object.__setattr__(self, "height", real("inlet height", self.height, positive=True))
 
     @classmethod
-    def from_obstacle(
-        cls, obstacle: CircularObstacle, height: float = DEFAULT_INLET_HEIGHT
-    ) -> Inlet:
-        """The inlet that a developed-view circle stands for (same centre and radius)."""
-        return cls(obstacle.l, obstacle.z, obstacle.radius, height)
+    def from_obstacle(cls, obstacle: CircularObstacle, height: float | None = None) -> Inlet:
+        """The inlet that a developed-view circle stands for (same centre and radius; its
+        ``height`` unless another is given)."""
+        return cls(
+            obstacle.l, obstacle.z, obstacle.radius, obstacle.height if height is None else height
+        )
 
 
 @dataclass(frozen=True)
@@ -120,7 +130,7 @@ def inlet_placement(pipe_radius: float, inlet: Inlet) -> pin.SE3:
 class Environment:
     """The main pipe (radius ``pipe_radius`` [m], along z_0, ``pipe_length`` [m] centred on
     z = 0) and the branch ``inlets`` (:class:`Inlet`, or :class:`CircularObstacle` taken as
-    an inlet of height ``inlet_height`` [m]).
+    an inlet of its own ``height``, or of ``inlet_height`` [m] when given).
 
     Objects: ``pipe``, ``inlet_0``, ``inlet_1``, ... (:attr:`objects`).
     """
@@ -131,11 +141,12 @@ class Environment:
         inlets: Iterable[Inlet | CircularObstacle] = (),
         *,
         pipe_length: float = DEFAULT_PIPE_LENGTH,
-        inlet_height: float = DEFAULT_INLET_HEIGHT,
+        inlet_height: float | None = None,
     ) -> None:
         self.pipe_radius = real("pipe_radius", pipe_radius, positive=True)
         self.pipe_length = real("pipe_length", pipe_length, positive=True)
-        inlet_height = real("inlet_height", inlet_height, positive=True)
+        if inlet_height is not None:
+            inlet_height = real("inlet_height", inlet_height, positive=True)
         if isinstance(inlets, Inlet | CircularObstacle | str | bytes):
             raise ParameterError(f"inlets must be a sequence of Inlet, got {inlets!r}")
         converted = []
@@ -571,9 +582,16 @@ class ClearanceGuard:
         """The guard of a :class:`robin_pin.Scenario`'s plant: its pipe and an inlet for each
         obstacle (:meth:`Environment.from_scenario`, options ``pipe_length``,
         ``inlet_height``), against ``robot`` (loaded from the scenario when None; pass the
-        controller's robot). ``exclude`` as for :class:`ClearanceModel`."""
+        controller's robot). ``exclude`` as for :class:`ClearanceModel`; by default
+        :data:`GUARD_EXCLUDE` (the probe and its holder work at the pipe surface)."""
         robot = robot if robot is not None else scenario.load_robot()
         environment = Environment.from_scenario(scenario, **environment_options)
+        if exclude is None:
+            links = {
+                robot.model.frames[g.parentFrame].name
+                for g in robot.collision_model.geometryObjects
+            }
+            exclude = [pair for pair in GUARD_EXCLUDE if pair[0] in links]
         return cls(
             ClearanceModel(robot, environment, exclude),
             slow=slow,
