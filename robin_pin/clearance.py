@@ -14,10 +14,11 @@ The robot's collision geometry (primitives from the xacro, geometry names ``<lin
 and the environment objects (``pipe``, ``inlet_0``, ``inlet_1`` ...) are put into one
 ``pin.GeometryModel`` with a collision pair for every (robot geometry, environment object)
 that is not excluded; ``pin.computeDistances`` (coal, signed: negative = penetration depth)
-does the rest. By default the two links that sit on the pipe by design are excluded from
-the pipe (not from the inlets): ``dh_0`` (the fixed rail ring round the pipe) and
-``cell_1`` (the carriage running on it, whose box touches the pipe surface); a robot
-without the rail ring (the alternative part alone) has no default exclusions.
+does the rest. By default the links that sit on the pipe by design are excluded from the
+pipe (not from the inlets): ``dh_0`` (the fixed rail ring round the pipe), ``cell_1`` (the
+carriage running on it, whose box touches the pipe surface) and ``cell_2`` (the radial
+post of joint 2, whose distance to the pipe no joint changes); a robot without the rail
+ring (the alternative part alone) has no default exclusions.
 
 Accuracy: coal's GJK/EPA tolerance (1e-6, its default) and its warm start from the previous
 call make a distance good to a few micrometres, and two calls at the same configuration

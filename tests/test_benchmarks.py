@@ -78,7 +78,9 @@ def test_matlab_style_baseline_gives_the_controller_qdot(cells, margin, rng):
         except robin_pin.SingularityError:
             continue
         options = {"null_space_gain": 0.7, "margin": margin, **OPTIONS}
-        controller = JogController(robot, RADIUS, obstacles, 0.08, **options, **eq11_options(robot.model.nv))
+        controller = JogController(
+            robot, RADIUS, obstacles, 0.08, **options, **eq11_options(robot.model.nv)
+        )
         baseline = matlab_style.MatlabStyleJog(params, obstacles, 0.08, cells=cells, **options)
         xdot = rng.normal(0.0, 0.02, 4)
         step = controller.step(q, xdot, 1e-6)

@@ -4,6 +4,7 @@ clearance recomputed by an independent ClearanceModel."""
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import math
 from pathlib import Path
@@ -365,6 +366,15 @@ def test_status_line_shows_the_guard(seed):
     fields = parse_status(status.line())
     assert fields["closest"] == "ee-pipe" and "guard" in fields["lim"]
     assert fields["d3"] == pytest.approx(session.last_step.guard.clearance, abs=1e-4)
+    # without a guard the 3D field is the safety layer's closest pair
     plain = JogSession(scenario, robot)
     plain.step(np.zeros(4))
-    assert "3d=" not in plain.status(Keyboard(), 0.0).line()
+    fields = parse_status(plain.status(Keyboard(), 0.0).line())
+    safety = plain.last_step.safety
+    assert fields["closest"] == safety.closest.replace(" ", "")
+    assert fields["d3"] == pytest.approx(safety.distance, abs=1e-4)
+    # with neither a guard nor the safety layer: no 3D field
+    options = {**scenario.controller_options, "safety": None}
+    bare = JogSession(dataclasses.replace(scenario, controller_options=options), robot)
+    bare.step(np.zeros(4))
+    assert "3d=" not in bare.status(Keyboard(), 0.0).line()

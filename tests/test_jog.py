@@ -47,9 +47,7 @@ def test_achieved_velocity_is_the_command(full_robot, rng):
         commanded = np.append(xdot, 0.0)  # l, z, h, alpha as commanded, the tilt held
         np.testing.assert_allclose(achieved * DT, commanded * DT, atol=1e-10)  # the step does it
         uncorrected = seed_controller(full_robot, corrector=False).step(q, xdot, DT)
-        np.testing.assert_allclose(
-            ctrl.task_jacobian(q) @ uncorrected.qdot, commanded, atol=1e-10
-        )
+        np.testing.assert_allclose(ctrl.task_jacobian(q) @ uncorrected.qdot, commanded, atol=1e-10)
 
 
 def test_null_space_motion_leaves_the_task_still(full_robot, rng):
@@ -69,9 +67,6 @@ def test_internal_reconfiguration_climbs_w_with_the_probe_still(full_robot):
     probe = seed_controller(full_robot)
     q = full_robot.q0.copy()
     l8, z8, _ = probe.objective_terms(q).points[2]  # put an inlet over dh_8
-    # the report's form (margin 0: its terms switch on at the circle, the null-space motion
-    # jumps there): without the 3D safety layer, whose acceleration limit would shorten those
-    # jumps after the corrector and let the held probe drift (tens of micrometres)
     ctrl = JogController(
         full_robot,
         RADIUS,
@@ -80,7 +75,6 @@ def test_internal_reconfiguration_climbs_w_with_the_probe_still(full_robot):
         height_weights=20.0,
         obstacle_weights=200.0,
         margin=0.0,
-        safety=None,
     )
     x0 = ctrl.task_coordinates(q)
     values = [ctrl.objective(q)]
@@ -202,7 +196,7 @@ def test_generic_robot_from_example_robot_data_jogs_round_a_pipe():
     }
     obstacles = [CircularObstacle(0.3, 0.2, 0.05)]
     # the 3D safety layer takes boxes and cylinders only, not the UR5's meshes: said clearly
-    with pytest.raises(robin_pin.ParameterError, match="BVHModel.* is not supported"):
+    with pytest.raises(robin_pin.ParameterError, match=r"BVHModel.* is not supported"):
         JogController(ur5, radius, obstacles, **options)
     ctrl = JogController(ur5, radius, obstacles, safety=None, **options)
     q = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])

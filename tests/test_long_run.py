@@ -1,9 +1,11 @@
 """A long JOG (issue 6): 100 000 steps of 4 ms, minutes of operation, without drift.
 
 The probe is jogged round a square in the developed view, 1 s per side (l, z, -l, -z at
-2 cm/s), 99 times, then held for 4 s; h and alpha are never jogged. At the end:
+2 cm/s), 99 times, then held for 4 s; h, alpha and the tilt are never jogged (the report's
+four-entry command: tilt rate 0). At the end:
 
-- the coordinates that were never jogged (h, alpha) are within 1e-6 of their start values;
+- the coordinates that were never jogged (h, alpha, tilt) are within 1e-6 of their start
+  values;
 - the jogged ones (l, z) are where the command put them (back at the start) up to the
   integration error of the command. A jogged coordinate is not fed back (its reference
   slides with it), so what the explicit Euler step loses on each jogged step stays; and
@@ -35,26 +37,32 @@ HOLD = 1_000  # the last 4 s: nothing jogged
 
 def test_hundred_thousand_steps_do_not_drift(full_robot):
     scenario = robin_pin.load_scenario("seed")
+    # without the 3D safety layer: its joint acceleration limits would shorten the first
+    # steps after each corner of the square (the command jumps there), which is not the
+    # integration error of the step that is measured here
     controller = robin_pin.JogController(
-        full_robot, scenario.pipe_radius, **scenario.controller_options
+        full_robot, scenario.pipe_radius, safety=None, **scenario.controller_options
     )
     sides = np.array(
         [[SPEED, 0, 0, 0], [0, SPEED, 0, 0], [-SPEED, 0, 0, 0], [0, -SPEED, 0, 0]], float
     )
     hold = np.zeros(4)
+    dim = controller.dim  # l, z, h, alpha, tilt
+    assert dim == 5
     q = full_robot.q0.copy()
     first = None
-    commanded = np.zeros(4)
-    loss = np.zeros(4)  # signed sum over jogged steps of dx - xdot dt
-    released = np.zeros(4)  # signed sum of the errors on the first held step after a jog
-    resumed = np.zeros(4)  # signed sum of the errors on the last held step before a jog
+    commanded = np.zeros(dim)
+    loss = np.zeros(dim)  # signed sum over jogged steps of dx - xdot dt
+    released = np.zeros(dim)  # signed sum of the errors on the first held step after a jog
+    resumed = np.zeros(dim)  # signed sum of the errors on the last held step before a jog
     worst_lag = 0.0  # largest |error| on the last held step before a jog
     worst_loss = 0.0  # largest |dx - xdot dt| / (|xdot| dt) of a jogged coordinate
     worst_release = 0.0  # largest |error| / (|xdot| dt) on a release
-    previous_x, previous_xdot, previous_error = None, np.zeros(4), np.zeros(4)
+    previous_x, previous_xdot, previous_error = None, np.zeros(dim), np.zeros(dim)
     for k in range(STEPS):
-        xdot = sides[(k // SIDE) % 4] if k < STEPS - HOLD else hold
-        step = controller.step(q, xdot, DT)
+        command = sides[(k // SIDE) % 4] if k < STEPS - HOLD else hold
+        step = controller.step(q, command, DT)
+        xdot = np.append(command, 0.0)  # what the controller does with it: the tilt held
         if first is None:
             first = step.x.copy()
         if previous_x is not None:
@@ -78,7 +86,7 @@ def test_hundred_thousand_steps_do_not_drift(full_robot):
 
     assert np.all(np.isfinite(q))
     assert np.all(q >= controller.lower) and np.all(q <= controller.upper)
-    # never jogged: h and alpha back within 1e-6 (held by feedback for 400 s)
+    # never jogged: h, alpha and the tilt back within 1e-6 (held by feedback for 400 s)
     np.testing.assert_allclose(last[2:], first[2:], rtol=0, atol=1e-6)
     # jogged: the explicit Euler step is second order, a small part of each step, and a
     # release holds the coordinate at most one step off

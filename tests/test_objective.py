@@ -76,7 +76,8 @@ def test_value_matches_the_report_sums(full_robot, rng, margin):
     for _ in range(20):
         q = random_configuration(full_robot, rng, 0.3)
         obstacles = obstacles_near_the_arm(controller(full_robot), q, rng)
-        ctrl = controller(full_robot, obstacles, margin)
+        # the report's w (eq. 30): without the links' height term w4 of this project
+        ctrl = controller(full_robot, obstacles, margin, link_heights=False)
         terms = ctrl.objective_terms(q)
         expected = objective_by_loops(
             terms.points, obstacles, 0.08, [5, 4, 3, 2, 1], [1, 2, 3, 4, 5], margin, RADIUS
