@@ -223,11 +223,16 @@ class SafetyLayer:
             np.array([[*c.a, *c.b, c.radius] for c in capsules]).reshape(-1, 7),
             self.solids, p.kinds, p.first, p.second, p.allowance, p.groups,
             support_mask(model, [int(i) for i in self._frame_ids]), acceleration,
+            _levers(model, self._frame_ids, capsules),
             np.array([settings.influence, settings.approach_speed, FAR]),
         )  # fmt: skip
+        # written by every step: distances, witnesses, normals, damper rows, bounds and pairs,
+        # group minima; the pairs' slack, the last q and the bodies' motion since (a first
+        # call evaluates every pair: the last q is unknown, inf)
         self._buffers = (
             np.zeros(total), np.zeros((total, 6)), np.zeros((total, 3)), np.zeros((total, nv)),
             np.zeros(total), np.zeros(total, dtype=np.int64), np.zeros(len(GroupClearance._fields)),
+            np.full(total, -np.inf), np.full(nv, np.inf), np.zeros(len(capsules)),
         )  # fmt: skip
 
     def _build_pairs(self) -> _Pairs:
@@ -288,25 +293,30 @@ class SafetyLayer:
     def distances(self) -> np.ndarray:
         """Signed distances (pairs,) [m] of every pair (:attr:`pair_names`), all exact, at the
         configuration of the controller's ``data`` (after a forward-kinematics pass)."""
+        return self._exact()[0]
+
+    def _exact(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every pair's distance, witness points and normal, all exact (new arrays)."""
         table, rows = self._table()
-        distances, witness, normals = self._buffers[:3]
-        _pair_distances(table, rows, *self._static[:6], np.inf, distances, witness, normals)
-        return distances.copy()
+        ends, solids, kinds, first, second, allowance = self._static[:6]
+        total = kinds.size
+        distances, witness, normals = np.zeros(total), np.zeros((total, 6)), np.zeros((total, 3))
+        _pair_distances(table, rows, ends, solids, kinds, first, second, allowance, np.inf,
+                        distances, witness, normals, np.full(total, -np.inf),
+                        np.zeros(ends.shape[0]))  # fmt: skip
+        return distances, witness, normals
 
     def distances_and_jacobian(self) -> tuple[np.ndarray, np.ndarray]:
         """Signed distances (pairs,) [m] of every pair, exact, and their Jacobian d/dq
         (pairs, n) at the configuration of the controller's ``data`` (after
         ``computeJointJacobians`` and ``updateFramePlacements``): the rows are n . v of the
         witness points (the damper rows of the step)."""
-        table, rows = self._table()
-        distances, witness, normals = self._buffers[:3]
-        ends, solids, kinds, first, second, allowance = self._static[:6]
+        distances, witness, normals = self._exact()
+        _, _, kinds, first, second = self._static[:5]
         support = self._static[7]
-        _pair_distances(table, rows, ends, solids, kinds, first, second, allowance, np.inf,
-                        distances, witness, normals)  # fmt: skip
         jacobian = np.zeros((kinds.size, self._data.J.shape[1]))
         _rate_rows(self._data.J, kinds, first, second, support, witness, normals, jacobian)
-        return distances.copy(), jacobian
+        return distances, jacobian
 
     def clearance_at(self, q: np.ndarray) -> GroupClearance:
         """The exact smallest distance of each body group at ``q`` (a forward-kinematics
@@ -338,7 +348,7 @@ class SafetyLayer:
         and velocity limits (3, n). Returns ``qdot`` itself when it is safe as planned."""
         table, rows = self._table()
         count, closest, violated = _check(
-            table, rows, self._data.J, qdot, previous_qdot, dt, *self._static, *self._buffers
+            q, qdot, previous_qdot, dt, table, rows, self._data.J, *self._static, *self._buffers
         )
         distances, group_min = self._buffers[0], self._buffers[6]
         clearance = GroupClearance(*group_min.tolist())
@@ -379,6 +389,30 @@ class SafetyLayer:
         with np.errstate(divide="ignore", invalid="ignore"):
             share = np.where(np.abs(null) > 0.0, room / np.abs(null), np.inf)
         return previous_qdot + task + min(1.0, float(share.min())) * null, True
+
+
+def _levers(model: pin.Model, frame_ids: np.ndarray, capsules) -> np.ndarray:
+    """(B, nv): for each body and joint, a bound [m] on the distance of any point of the body
+    from the joint's origin over all configurations (the chain's link lengths from the
+    joint on plus the body's extent), so that a turn of the joint by dq moves the body by
+    at most that times |dq| (revolute joints; a prismatic joint moves it by |dq|)."""
+    out = np.zeros((len(capsules), model.nv))
+    for k, (frame_id, capsule) in enumerate(zip(frame_ids, capsules, strict=True)):
+        frame = model.frames[int(frame_id)]
+        placement = pin.SE3(frame.placement)
+        extent = capsule.radius + max(
+            float(np.linalg.norm(placement.act(capsule.a))),
+            float(np.linalg.norm(placement.act(capsule.b))),
+        )
+        chain = list(model.supports[frame.parentJoint])[1:]  # root joint first
+        for position, joint in enumerate(chain):
+            after = chain[position + 1 :]
+            length = extent + sum(
+                float(np.linalg.norm(model.jointPlacements[m].translation)) for m in after
+            )
+            prismatic = "P" in model.joints[joint].shortname()[-2:]
+            out[k, model.joints[joint].idx_v] = 1.0 if prismatic else length
+    return out
 
 
 #: Pair kinds: a body against a solid, or two bodies.
@@ -518,14 +552,19 @@ def _resolve(qdot, jac, free, A, bound, q, limits, dt):
 @njit(cache=True)
 def _pair_distances(
     table, rows, ends, solids, kinds, first, second, allowance, far, distances, witness,
-    normals,
+    normals, slack, moved,
 ):  # fmt: skip  # pragma: no cover - compiled
     """Writes the distance (pairs,), the witness points on the first and second body
     (pairs, 6) and the normal (pairs, 3) of every pair. The bodies (B, 7: a, b, radius in
     their frame) are placed by the rows ``rows`` of the placement ``table`` (K, 12)
     [rotation column-major, translation]. A pair farther than ``far`` beyond its
     ``allowance`` by the bound of its bounding spheres keeps that bound (a lower bound,
-    with no witness)."""
+    with no witness).
+
+    Temporal coherence: ``slack`` (pairs,) is how far beyond ``allowance + far`` each pair
+    was at the last call (updated here; -inf: unknown) and ``moved`` (B,) how far each body
+    can have moved since [m]: a pair whose slack exceeds the motion of its two bodies is
+    still that far at least, and keeps the lower bound without being evaluated."""
     count = ends.shape[0]
     a, b = np.empty((count, 3)), np.empty((count, 3))
     reach = np.empty(count)  # radius of each capsule's bounding sphere
@@ -541,6 +580,12 @@ def _pair_distances(
         reach[k] = 0.5 * math.sqrt(half) + ends[k, 6]
     for p in range(kinds.size):
         i, j = first[p], second[p]
+        left = slack[p] - moved[i] - (moved[j] if kinds[p] == _BODY else 0.0)
+        if left > 0.0:  # too far to matter yet: a lower bound, not evaluated
+            slack[p] = left
+            distances[p] = allowance[p] + far + left
+            continue
+        slack[p] = -np.inf
         if kinds[p] == _SOLID and solids[j, 0] == PIPE:  # the main pipe in closed form, inline
             ax, ay, bx, by = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
             vx, vy = bx - ax, by - ay
@@ -552,6 +597,7 @@ def _pair_distances(
             normals[p, 0], normals[p, 1] = (x / rho, y / rho) if rho > 0.0 else (1.0, 0.0)
             normals[p, 2] = 0.0
             distances[p] = rho - solids[j, 1] - ends[i, 6]
+            slack[p] = distances[p] - allowance[p] - far
         elif kinds[p] == _SOLID:
             row = solids[j]
             x = 0.5 * (a[i, 0] + b[i, 0])
@@ -560,6 +606,7 @@ def _pair_distances(
             bound = solid_value(row, x, y, z) - reach[i]
             if bound > allowance[p] + far:
                 distances[p] = bound
+                slack[p] = bound - allowance[p] - far
                 continue
             distances[p] = capsule_solid(row, a[i], b[i], ends[i, 6], witness[p, :3], normals[p])
         else:
@@ -569,6 +616,7 @@ def _pair_distances(
             gap = 0.5 * math.sqrt(gap) - reach[i] - reach[j]
             if gap > allowance[p] + far:
                 distances[p] = gap
+                slack[p] = gap - allowance[p] - far
                 continue
             distances[p] = capsule_capsule(
                 a[i], b[i], ends[i, 6], a[j], b[j], ends[j, 6], witness[p, :3], witness[p, 3:],
@@ -600,21 +648,30 @@ def _rate_rows(
 
 @njit(cache=True)
 def _check(
-    table, rows, joint_jacobians, qdot, previous_qdot, dt, ends, solids, kinds, first, second,
-    allowance, groups, support, acceleration, params, distances, witness, normals, A, bound,
-    active, group_min,
+    q, qdot, previous_qdot, dt, table, rows, joint_jacobians, ends, solids, kinds, first,
+    second, allowance, groups, support, acceleration, levers, params, distances, witness,
+    normals, A, bound, active, group_min, slack, last_q, moved,
 ):  # fmt: skip  # pragma: no cover - compiled
     """The velocity dampers of one step (module doc, steps 1-3), written into the buffers:
     the distances, rows A (k, n) and bounds (k,) of the dampers within the influence zone
     (``params`` = influence, approach speed, far) and their pair indices ``active``, the
     smallest distance per group. d_s = ``allowance`` + the approach speed at
     ``previous_qdot`` ((0,): unknown) times (T / 2 + dt), T the stopping time within the
-    joint ``acceleration`` limits. Returns k, the pair with the smallest distance beyond
-    its allowance and whether ``qdot`` violates a damper."""
+    joint ``acceleration`` limits. Far pairs are skipped while the joints' motion since the
+    last call (``last_q``, updated; ``levers`` (B, n) bound each body's displacement per
+    radian of each joint) cannot have brought them near (:func:`_pair_distances`). Returns
+    k, the pair with the smallest distance beyond its allowance and whether ``qdot``
+    violates a damper."""
     influence, approach_speed, far = params[0], params[1], params[2]
+    for k in range(moved.size):  # how far each body can have moved since the last call
+        total = 0.0
+        for col in range(q.size):
+            total += abs(q[col] - last_q[col]) * levers[k, col]
+        moved[k] = total if math.isfinite(total) else np.inf
+    last_q[:] = q
     _pair_distances(
         table, rows, ends, solids, kinds, first, second, allowance, influence + far,
-        distances, witness, normals,
+        distances, witness, normals, slack, moved,
     )  # fmt: skip
     n = joint_jacobians.shape[1]
     previous = previous_qdot if previous_qdot.size else np.zeros(n)
