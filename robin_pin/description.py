@@ -182,6 +182,5 @@ def load(variant: str = "full", **params: object) -> pin.RobotWrapper:
     model, collision, visual = _build(mappings)
     robot = pin.RobotWrapper(model.copy(), collision.copy(), visual.copy())
     robot.q0 = robot.model.referenceConfigurations["home"].copy()
-    if variant != "alternative":  # the pipe the robot sits on; JogController checks it
-        robot.pipe_radius = float(dict(mappings)["pipe_radius"])
+    robot.pipe_radius = float(dict(mappings)["pipe_radius"])  # JogController checks it
     return robot

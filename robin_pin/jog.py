@@ -1103,8 +1103,12 @@ def alternative_controller(
 ) -> JogController:
     """The 6-DoF alternative part alone (report section 2): 5-DoF JOG of the tool position
     and its x_6 direction in the moving frame F_f (eq. 7-10), minimal-norm joint velocities
-    (eq. 12). Command ``xdot = [x, y, z, rot_x, rot_y]`` in [m/s] and [rad/s], in F_f."""
-    options.setdefault("pipe_radius", 1.0)  # unused: no developed-view task, no points
+    (eq. 12). Command ``xdot = [x, y, z, rot_x, rot_y]`` in [m/s] and [rad/s], in F_f.
+    ``pipe_radius`` [m] (default: the one ``robot`` was loaded for) is the 3D safety
+    layer's main pipe: mount the chain outside it (``load("alternative", base=...)``)."""
+    options.setdefault("pipe_radius", getattr(robot, "pipe_radius", None))
+    if options["pipe_radius"] is None:
+        raise ParameterError("alternative_controller: pass pipe_radius (the robot has none)")
     return JogController(robot, tasks=[MovingFrameTask(frame)], points=(), **options)
 
 

@@ -204,14 +204,15 @@ def developed_view_figure(
 
 
 def objective_history(run: Run, controller: JogController) -> dict[str, np.ndarray]:
-    """w and its parts along ``run`` for the controller's objective: ``w`` (eq. 30),
-    ``w2`` (heights, eq. 23) and ``w_obstacles`` = sum of w1 and w3 (eq. 25, 27), (T,)."""
+    """w and its parts along ``run`` for the controller's objective: ``w`` (eq. 30 plus w4),
+    ``w2`` (heights, eq. 23), ``w_obstacles`` = sum of w1 and w3 (eq. 25, 27) and ``w4``
+    (the links' heights), (T,) each."""
     rows = []
     for q in run.q:
         terms = controller.objective_terms(q)
-        rows.append((terms.value, terms.w2, float(terms.w1.sum() + terms.w3.sum())))
-    w, w2, obstacles = np.array(rows).T
-    return {"w": w, "w2": w2, "w_obstacles": obstacles}
+        rows.append((terms.value, terms.w2, float(terms.w1.sum() + terms.w3.sum()), terms.w4))
+    w, w2, obstacles, w4 = np.array(rows).T
+    return {"w": w, "w2": w2, "w_obstacles": obstacles, "w4": w4}
 
 
 def terms_figure(
@@ -280,6 +281,14 @@ def terms_figure(
                 color=OBSTACLE_EDGE,
                 lw=1.0,
                 label=None if suffix else "w1 + w3 (obstacles)",
+            )
+            ax.plot(
+                r.times,
+                hist["w4"],
+                style,
+                color="#7a4fb3",
+                lw=1.0,
+                label=None if suffix else "w4 (links' heights)",
             )
         ax.set_ylabel("objective w(q)")
         ax.legend(fontsize=7, loc="best")

@@ -43,3 +43,19 @@ def random_configuration(robot, rng: np.random.Generator, fraction: float = 1.0)
     upper = robot.model.upperPositionLimit
     middle = 0.5 * (lower + upper)
     return middle + fraction * (rng.uniform(lower, upper) - middle)
+
+
+@pytest.fixture(scope="session")
+def mounted_alternative():
+    """The alternative part mounted where the full robot's arm holds it at home (its base
+    at dh_7, lifted 3 cm away from the pipe axis), so that its home is outside the pipe for
+    the 3D safety layer."""
+    import pinocchio as pin
+
+    full = robin_pin.load("full")
+    data = full.model.createData()
+    pin.framesForwardKinematics(full.model, data, full.q0)
+    base = pin.SE3(data.oMf[full.model.getFrameId("dh_7")])
+    radial = np.array([base.translation[0], base.translation[1], 0.0])
+    base.translation = base.translation + 0.03 * radial / np.linalg.norm(radial)
+    return robin_pin.load("alternative", base=base)

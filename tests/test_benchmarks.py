@@ -96,7 +96,7 @@ def test_matlab_style_baseline_gives_the_controller_qdot(cells, margin, rng):
     assert active_points > 0 and active_links > 0
 
 
-def test_bench_quick_runs_one_case_and_writes_json(tmp_path):
+def test_bench_quick_runs_the_step_cases_and_writes_json(tmp_path):
     out = tmp_path / "results.json"
     command = [sys.executable, str(BENCHMARKS / "bench.py"), "--quick", "--only", "step"]
     command += ["--budget", "0.05", "--json", str(out)]
@@ -109,8 +109,9 @@ def test_bench_quick_runs_one_case_and_writes_json(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "step" in done.stdout and "median us" in done.stdout
     results = json.loads(out.read_text())
-    assert list(results["cases"]) == ["step"]
-    case = results["cases"]["step"]
-    assert case["nq"] == 13 and case["obstacles"] == 2 and case["samples"] >= 10
-    assert np.isfinite(case["median_us"])
+    # the group "step": the step, and the same step without the 3D safety layer
+    assert list(results["cases"]) == ["step", "step.no3d"]
+    for case in results["cases"].values():
+        assert case["nq"] == 13 and case["obstacles"] == 2 and case["samples"] >= 10
+        assert np.isfinite(case["median_us"])
     assert results["machine"]["numpy"] == np.__version__

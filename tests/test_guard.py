@@ -15,8 +15,10 @@ import pytest
 import robin_pin
 from robin_pin.clearance import (
     APPROACH_TOLERANCE,
+    DEFAULT_EXCLUDE,
     DEFAULT_SLOW,
     DEFAULT_STOP,
+    GUARD_EXCLUDE,
     PIPE,
     ClearanceGuard,
     ClearanceModel,
@@ -42,6 +44,19 @@ def truth(seed):
     """An independent ClearanceModel (own data, no cache) of the seed plant."""
     scenario, robot = seed
     return ClearanceModel(robot, Environment.from_scenario(scenario))
+
+
+@pytest.fixture(scope="module")
+def guard_truth(seed):
+    """An independent ClearanceModel of the pairs a scenario's guard watches by default:
+    the probe and its holder against the main pipe are left to the JOG's safety layer."""
+    scenario, robot = seed
+    return ClearanceModel(robot, Environment.from_scenario(scenario), exclude=GUARD_EXCLUDE)
+
+
+def probe_guard(scenario, robot, *args, **options) -> ClearanceGuard:
+    """A guard of the seed plant that watches the probe against the main pipe too."""
+    return ClearanceGuard.for_scenario(scenario, robot, *args, exclude=DEFAULT_EXCLUDE, **options)
 
 
 def toward_inlet(scenario, robot, index: int = 1) -> tuple[np.ndarray, int]:
@@ -152,9 +167,10 @@ def test_motion_away_is_free_after_the_guard_held_the_arm(into_inlet, truth, see
     inlet = [truth.distances(q).per_obstacle["inlet_1"] for q in back]
     assert np.all(np.diff(inlet) > 0.0)
     assert inlet[-1] - inlet[0] > 0.5 * 40 * SPEED * scenario.dt
-    # against the whole plant the same motion brings the probe back towards the main pipe
-    # (3-4 mm): that pair slows it, inlet_1 (the pair it leaves) never does, nothing halts it
-    controller = guarded_only(scenario, robot, guard=ClearanceGuard.for_scenario(scenario, robot))
+    # against the whole plant, the probe against the main pipe included (3-4 mm off it, kept
+    # level as h is held): only that pair may slow the motion, inlet_1 (the pair it leaves)
+    # never does, nothing halts it
+    controller = guarded_only(scenario, robot, guard=probe_guard(scenario, robot))
     back, steps = jog(controller, qs[-1], -xdot, 40, scenario.dt)
     assert all(step.guard.scale > 0.3 for step in steps)
     assert all(step.guard.closest == "ee - pipe" for step in steps if step.guarded)
@@ -192,8 +208,10 @@ def test_a_halted_arm_stays_put_and_can_always_move_away(into_inlet, truth, seed
     assert all(s.guard.scale == 1.0 for s in steps)
 
 
-def test_guard_on_the_seed_script(seed, truth):
-    """Whatever the seed's script does now, the guarded run keeps `stop` in 3D."""
+def test_guard_on_the_seed_script(seed, truth, guard_truth):
+    """Whatever the seed's script does now, the guarded run keeps `stop` in 3D for the pairs
+    the guard watches, and nothing of the robot goes into anything (the probe against the
+    pipe is the safety layer's: its face touches at most)."""
     scenario, robot = seed
     guard = ClearanceGuard.for_scenario(scenario, robot)
     run_q = [scenario.start_configuration(robot)]
@@ -201,7 +219,8 @@ def test_guard_on_the_seed_script(seed, truth):
     for segment in scenario.script:
         for _ in range(round(segment.duration / scenario.dt)):
             run_q.append(controller.step(run_q[-1], segment.xdot, scenario.dt).q)
-    trace = truth.along(np.array(run_q))
+    assert truth.along(np.array(run_q)).distance.min() >= -TOLERANCE
+    trace = guard_truth.along(np.array(run_q))
     assert trace.distance.min() >= min(guard.stop, trace.distance[0]) - TOLERANCE
     summary = guard.summary(np.array(run_q))
     assert f"{trace.distance.min():+.4f} m" in summary and f"of {len(run_q) - 1} steps" in summary
@@ -270,16 +289,19 @@ def test_one_coal_query_per_unscaled_step(seed, monkeypatch):
     assert guard.steps == 0 and guard.min_clearance == math.inf
 
 
-def test_report_matches_the_exact_clearance(seed, truth):
+def test_report_matches_the_exact_clearance(seed, truth, guard_truth):
     scenario, robot = seed
-    guard = ClearanceGuard.for_scenario(scenario, robot)
-    q = scenario.start_configuration(robot)
-    q_next = q + 1e-3
-    report = guard.check(q, q_next)
-    exact = truth.distances(q_next)
-    assert report.clearance == pytest.approx(exact.distance, abs=1e-6)
-    assert report.closest == f"{exact.link} - {exact.obstacle}"
-    assert guard.min_clearance == pytest.approx(truth.distance(q), abs=1e-6)
+    for guard, exact_model in (
+        (ClearanceGuard.for_scenario(scenario, robot), guard_truth),
+        (probe_guard(scenario, robot), truth),
+    ):
+        q = scenario.start_configuration(robot)
+        q_next = q + 1e-3
+        report = guard.check(q, q_next)
+        exact = exact_model.distances(q_next)
+        assert report.clearance == pytest.approx(exact.distance, abs=1e-6)
+        assert report.closest == f"{exact.link} - {exact.obstacle}"
+        assert guard.min_clearance == pytest.approx(exact_model.distance(q), abs=1e-6)
 
 
 @pytest.mark.parametrize(
@@ -334,7 +356,7 @@ def demo():
     return module
 
 
-def test_demo_guard_flag(demo, tmp_path, capsys):
+def test_demo_guard_flag(demo, tmp_path, capsys, seed, guard_truth):
     scenario = (ROOT / "robin_pin" / "scenarios" / "seed.toml").read_text()
     short = scenario.split("[[script]]")[0] + (
         "[[script]]\nduration = 0.4\nxdot = [0.0, 0.0, -0.01, 0.0]\n"  # the probe down
@@ -345,7 +367,16 @@ def test_demo_guard_flag(demo, tmp_path, capsys):
     out = capsys.readouterr().out
     lines = [line for line in out.splitlines() if "3D guard (slow 0.02 m, stop 0.002 m)" in line]
     assert len(lines) == 2  # null-space on and off
-    assert "(ee - pipe)" in lines[0] and "of 100 steps slowed" in lines[0]
+    # the probe going down to the pipe is the safety layer's business, not the guard's: it
+    # slows nothing, and reports the smallest clearance of the pairs it watches along the run
+    assert "(ee - pipe)" not in lines[0] and "0 of 100 steps slowed" in lines[0]
+    from robin_pin.keyboard import ScriptPlayer
+
+    run = ScriptPlayer(robin_pin.load_scenario(tmp_path / "short.toml"), seed[1]).play()
+    trace = guard_truth.along(run.q)
+    k = int(np.argmin(trace.distance))
+    smallest = f"{trace.distance[k]:+.4f} m ({trace.link[k]} - {trace.obstacle[k]})"
+    assert smallest in lines[0], (smallest, lines[0])
     assert demo.main(argv) == 0
     assert "3D guard" not in capsys.readouterr().out
     for value in ("0.001", "abc", "nan", "0.002"):
@@ -359,7 +390,7 @@ def test_status_line_shows_the_guard(seed):
     from robin_pin.keyboard import JogSession, Keyboard, parse_status
 
     scenario, robot = seed
-    session = JogSession(scenario, robot, guard=ClearanceGuard.for_scenario(scenario, robot))
+    session = JogSession(scenario, robot, guard=probe_guard(scenario, robot))
     for _ in range(3):
         session.step(np.array([0.0, 0.0, -0.01, 0.0]))  # the probe down, towards the pipe
     status = session.status(Keyboard(), 0.0)

@@ -154,9 +154,9 @@ def test_alternative_controller_gives_minimal_norm_velocities(alternative_robot,
         np.testing.assert_allclose(step.qdot, np.linalg.pinv(jac) @ xdot, atol=1e-10)
 
 
-def test_alternative_jog_moves_along_the_moving_frame(alternative_robot):
-    ctrl = alternative_controller(alternative_robot)
-    q = alternative_robot.q0.copy()
+def test_alternative_jog_moves_along_the_moving_frame(mounted_alternative):
+    ctrl = alternative_controller(mounted_alternative)
+    q = mounted_alternative.q0.copy()
     state0 = ctrl.step(q, np.zeros(5), DT).x  # reference pose
     rotation = ctrl.tasks[0].frame_rotation(state0)
     ctrl.reset()

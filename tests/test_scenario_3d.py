@@ -19,6 +19,7 @@ import pytest
 import robin_pin
 import robin_pin.jog
 import robin_pin.scenario
+from robin_pin.exceptions import ScenarioError
 from robin_pin.jog import JogController
 from robin_pin.runs import (
     commanded_states,
@@ -127,6 +128,9 @@ def test_alternative_scenario_runs_end_to_end(tmp_path):
         *("x", "y", "z", "axis_x", "axis_y", "axis_z"),
         "point_clearance",
         "link_clearance",
+        *(f"clearance_{group}" for group in ("arm", "holder", "probe", "contact")),
+        "safety_scale",
+        "safety_reason",
     ]
     assert len(rows) == steps + 1
     assert float(rows[-1]["z"]) == pytest.approx(run.x[-1, 2], abs=1e-15)
@@ -203,7 +207,7 @@ def test_alternative_scenario_through_the_demo_script_writes_the_csv(tmp_path):
 
 
 def test_base_from_the_file_moves_the_chain(tmp_path):
-    xyz, rpy = [0.13213, -0.25098, 0.6], [1.64243, 0.41435, 0.6]
+    xyz, rpy = [0.2, -0.38, 0.6], [1.64243, 0.41435, 0.6]  # the chain outside the pipe
     base = f"base = {{ xyz = {xyz}, rpy = {rpy} }}"
     scenario = load_scenario(alternative(tmp_path, robot=base))
     placement = scenario.robot_parameters["base"]
@@ -228,16 +232,13 @@ def test_base_from_the_file_moves_the_chain(tmp_path):
 
 
 def test_base_keys_are_optional(tmp_path):
-    only_xyz = load_scenario(alternative(tmp_path, robot="base = { xyz = [0.0, 0.0, 0.5] }"))
+    only_xyz = load_scenario(alternative(tmp_path, robot="base = { xyz = [0.5, 0.0, 0.5] }"))
     np.testing.assert_allclose(only_xyz.robot_parameters["base"].rotation, np.eye(3))
-    np.testing.assert_allclose(only_xyz.robot_parameters["base"].translation, [0, 0, 0.5])
-    empty = load_scenario(alternative(tmp_path, robot="base = {}"))
-    assert empty.robot_parameters["base"].isIdentity()
-    assert "base" not in load_scenario(alternative(tmp_path, robot="")).robot_parameters
-    table = load_scenario(alternative(tmp_path, robot="[robot.base]\nrpy = [0.0, 0.0, 0.5]"))
-    np.testing.assert_allclose(
-        table.robot_parameters["base"].rotation, pin.rpy.rpyToMatrix(0.0, 0.0, 0.5)
-    )
+    np.testing.assert_allclose(only_xyz.robot_parameters["base"].translation, [0.5, 0, 0.5])
+    # without xyz the chain's base is on the pipe axis: its start is inside the pipe (3D check)
+    for robot in ("base = {}", "", "[robot.base]\nrpy = [0.0, 0.0, 0.5]"):
+        with pytest.raises(ScenarioError, match=r"inside at the start configuration"):
+            load_scenario(alternative(tmp_path, robot=robot))
 
 
 @pytest.mark.parametrize(
