@@ -596,6 +596,7 @@ class JogController:
         plan = self._plan if self._stack is None else self._plan_developed_view
         previous_qdot = self._continued_velocity(q, dt)
         xdot, task_limited = self._limit_command(xdot, dt)
+        was_jogged = self._jogged.copy()
         q, states, x, error, jac, solution = plan(q, xdot, dt, target)
         safety = None
         if self._safety is not None:  # data holds the kinematics at q
@@ -631,6 +632,9 @@ class JogController:
                 q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)
                 qdot = (q_next - q) / dt
                 safety = safety._replace(acceleration_limited=True)
+                # a coordinate released while the joints still brake is held where it comes
+                # to rest, not pulled back to where it was released
+                self._jogged |= was_jogged
         self._last_q = q_next.copy()
         self._last_qdot = qdot.copy()
         limited = solution.limited

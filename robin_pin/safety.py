@@ -234,6 +234,7 @@ class SafetyLayer:
             np.zeros(total), np.zeros(total, dtype=np.int64), np.zeros(len(GroupClearance._fields)),
             np.full(total, -np.inf), np.full(nv, np.inf), np.zeros(len(capsules)),
         )  # fmt: skip
+        _warm_up(nv)
 
     def _build_pairs(self) -> _Pairs:
         s = self.settings
@@ -413,6 +414,16 @@ def _levers(model: pin.Model, frame_ids: np.ndarray, capsules) -> np.ndarray:
             prismatic = "P" in model.joints[joint].shortname()[-2:]
             out[k, model.joints[joint].idx_v] = 1.0 if prismatic else length
     return out
+
+
+def _warm_up(n: int) -> None:
+    """Compile (or load from numba's cache) the kernels that only a constrained step calls,
+    with the argument types of the step, so that the first close approach does not stall
+    the control loop."""
+    jac, free = np.zeros((1, n)), np.ones(n, dtype=bool)
+    N = _null_projector(jac, free)
+    _least_change(np.zeros((1, n)) @ N, np.zeros(1), np.zeros(1))
+    _excess(np.zeros(n), np.zeros(n), np.ones(n), 1.0)
 
 
 #: Pair kinds: a body against a solid, or two bodies.
