@@ -56,7 +56,7 @@ from robin_pin.developed_view import check_radius, point_coordinates, unwrap_l, 
 from robin_pin.exceptions import ParameterError, RobinError, ScenarioError
 from robin_pin.jog import JogController
 from robin_pin.objective import CircularObstacle
-from robin_pin.runs import final_safety_row, safety_row
+from robin_pin.runs import final_safety_row, safety_columns, safety_row
 from robin_pin.safety_report import CONTACT_DEPTH, GroupClearance, touches
 from robin_pin.scenario import parse_scenario, read_scenario_file, typed
 
@@ -604,7 +604,7 @@ class Tracking:
     ``clearance`` (T, 4) the 3D clearance [m] of the body groups (arm, holder, probe, the
     probe's contact with the pipe: :class:`robin_pin.safety_report.GroupClearance`) from every
     control step's safety layer (nan without one), ``safety_scale`` (T,) the share of the
-    motion it kept.
+    motion it kept and ``safety_reason`` (T,) the pair that made it slow or halt ("" free).
     """
 
     times: np.ndarray
@@ -624,6 +624,7 @@ class Tracking:
     wall_time: float
     clearance: np.ndarray
     safety_scale: np.ndarray
+    safety_reason: tuple[str, ...]
 
     @property
     def error(self) -> np.ndarray:
@@ -666,8 +667,10 @@ def follow(
 
     Online time law, a factor g in [``min_slowdown``, 1] on the planned speed: (1) ahead of
     each step, the joint velocities J^+ xdot_d of the planned motion (damped like the
-    controller's) may use at most ``joint_speed_share`` of each joint's velocity limit, the
-    rest is left to the feedback and the null-space obstacle avoidance; (2) where a step
+    controller's) may use at most ``joint_speed_share`` of each joint's velocity limit, and
+    change from one step to the next by at most that share of its acceleration limit (with
+    the 3D safety layer's limits), the rest is left to the feedback and the null-space
+    obstacle avoidance; (2) where a step
     still had to scale the task down (velocity_scale < 1, or the 3D safety layer's scale <
     1), the path parameter advances only by that share of its step and g drops to 90 % of
     it; (3) where the velocity limits cut the null-space motion (null_space_scale < 1)
@@ -690,6 +693,9 @@ def follow(
     limit = math.ceil((max_stretch * duration + 1.0) / dt)
     vmax = controller.velocity_limit
     threshold, max_damping = controller.damping_threshold, controller.max_damping
+    layer = controller.safety_layer
+    room = None if layer is None else joint_speed_share * layer.joint_acceleration * dt
+    previous = np.zeros_like(vmax)  # the planned joint velocities of the last step
     while tau < duration - 1e-12 and len(rows) < limit:
         ahead_s, ahead_x = target_at(np.array([tau, min(duration, tau + dt)]))
         if len(rows) % PREDICTION_PERIOD == 0:  # the Jacobian changes slowly
@@ -701,6 +707,12 @@ def follow(
         planned = inverse @ _padded(controller, (ahead_x[1] - ahead_x[0]) / dt)
         ratio = float(np.max(np.abs(planned) / vmax))
         use = max(min_slowdown, min(g, joint_speed_share / ratio if ratio > 0 else 1.0))
+        if room is not None:  # and their change at most the share of the acceleration limits
+            with np.errstate(divide="ignore", invalid="ignore"):
+                top = np.where(planned > 0.0, (previous + room) / planned, np.inf)
+                top = np.minimum(top, np.where(planned < 0.0, (previous - room) / planned, np.inf))
+            use = max(min_slowdown, min(use, float(top.min())))
+        previous = use * planned
         tau_next = min(duration, tau + use * dt)
         xd = ahead_x[0]
         step = controller.step(
@@ -709,7 +721,7 @@ def follow(
         rows.append(
             (q, step.qdot, xd, step.x[:4], float(ahead_s[0]), step.velocity_scale,
              step.null_space_scale, step.sigma_min, step.damping, step.position_limited, use,
-             safety_row(step.safety)[:5])
+             safety_row(step.safety))
         )  # fmt: skip
         lost = float(np.max(np.abs(step.error[:3]))) > lost_error
         kept = step.velocity_scale * (1.0 if step.safety is None else step.safety.scale)
@@ -730,7 +742,7 @@ def follow(
     achieved = controller.task_coordinates(q, previous=_padded(controller, previous))[:4]
     rows.append(
         (q, np.zeros_like(q), end_x[0], achieved, float(end_s[0]), 1.0, 1.0, sigma, 0.0, False, g,
-         final_safety_row(controller, q)[:5])
+         final_safety_row(controller, q))
     )  # fmt: skip
     cols = [np.array(c) for c in zip(*rows, strict=True)]
     return Tracking(
@@ -749,9 +761,18 @@ def follow(
         slowdown=cols[10],
         planned_duration=duration,
         wall_time=_time.perf_counter() - start,
-        clearance=cols[11][:, :4],
-        safety_scale=cols[11][:, 4],
+        **_safety_columns(rows),
     )
+
+
+def _safety_columns(rows: list[tuple]) -> dict[str, Any]:
+    """The :class:`Tracking` fields of the rows' :func:`robin_pin.runs.safety_row`."""
+    columns = safety_columns([row[11] for row in rows])
+    return {
+        "clearance": columns["clearance"],
+        "safety_scale": columns["safety_scale"],
+        "safety_reason": columns["safety_reason"],
+    }
 
 
 def _padded(controller: JogController, x: np.ndarray | None) -> np.ndarray | None:
@@ -786,6 +807,7 @@ def _concat(first: Tracking, second: Tracking) -> Tracking:
                 "safety_scale",
             )
         },
+        safety_reason=first.safety_reason[: len(first.times) - 1] + second.safety_reason,
         planned_duration=first.planned_duration + second.planned_duration,
         wall_time=first.wall_time + second.wall_time,
     )
@@ -952,7 +974,23 @@ def _row_states(
     )
     out[reach] = STATES.index("out_of_reach")
     out[clearance < 0.0] = STATES.index("blocked_arm")
+    # off the path because the 3D safety layer held the robot: by an inlet, or by anything else
+    held = reach & (tracking.safety_scale < 1.0)
+    by_inlet = np.array([" - inlet_" in reason for reason in tracking.safety_reason], dtype=bool)
+    out[held & by_inlet] = STATES.index("blocked_inlet")
+    out[held & ~by_inlet] = STATES.index("blocked_arm")
     return out
+
+
+def _stalled_state(tracking: Tracking, rows: np.ndarray) -> int:
+    """The state of the stations a stalled time law never reached: blocked by an inlet (or
+    for the arm) when the 3D safety layer was holding the robot there at the end (the last
+    row before the one at rest), else out of reach."""
+    last = rows[-2] if rows.size > 1 else rows[-1]
+    if tracking.safety_scale[last] < 1.0:
+        by_inlet = " - inlet_" in tracking.safety_reason[last]
+        return STATES.index("blocked_inlet" if by_inlet else "blocked_arm")
+    return STATES.index("out_of_reach")
 
 
 def coverage(
@@ -969,7 +1007,9 @@ def coverage(
     the arm where its clearance is negative (:func:`inspect_weld`: a point or link inside an
     inlet circle or below the pipe surface), out of reach where the tracking error is above
     ``tolerance`` [m] / ``heading_tolerance`` [rad], the Jacobian nearly singular (damped)
-    or the time law stalled before reaching the station; inspected elsewhere."""
+    or the time law stalled before reaching the station; blocked by an inlet (or for the
+    arm) also where the 3D safety layer held the robot off the path by an inlet (or by
+    anything else), and beyond, when it stalled so; inspected elsewhere."""
     length = path.length
     nb = max(1, math.ceil(length / resolution))
     edges = np.linspace(0.0, length, nb + 1)
@@ -981,7 +1021,7 @@ def coverage(
         k = np.clip(np.searchsorted(tracking.s[rows], path.s[samples]), 0, rows.size - 1)
         worst = np.maximum(row_state[k], row_state[np.maximum(k - 1, 0)])
         reached = path.s[samples] <= tracking.s[rows[-1]] + 1e-9  # a stalled time law
-        worst = np.where(reached, worst, STATES.index("out_of_reach"))
+        worst = np.where(reached, worst, _stalled_state(tracking, rows))
         bins = np.clip(np.searchsorted(edges, path.u[samples], side="right") - 1, 0, nb - 1)
         np.maximum.at(state, bins, worst)
     if path.blocked.size:

@@ -16,6 +16,7 @@ from reference import developed_view_reference, dh_forward
 
 import robin_pin
 from robin_pin.exceptions import ParameterError, ScenarioError
+from robin_pin.safety import SafetySettings
 from robin_pin.weld import (
     STATES,
     CircumferentialWeld,
@@ -241,9 +242,14 @@ def test_csv_replayed_through_independent_kinematics(inspected, welds, name, tmp
             d = x - ref
             d[0] = wrap(d[0], period)
             d[3] = wrap(d[3], 2 * math.pi)
-            tol = 1e-9 if label == "reported" or not inspecting[i] else POSITION_TOLERANCE
+            # the start-up follows its plan to a few um (the joint acceleration limits may
+            # lag it that much); on the weld the plan is met within the inspection tolerance
+            tol = 1e-9 if label == "reported" else (POSITION_TOLERANCE if inspecting[i] else 1e-5)
             assert np.abs(d[:3]).max() < tol, (i, label, d)
-            assert abs(d[3]) < (1e-9 if tol == 1e-9 else HEADING_TOLERANCE), (i, label, d)
+            heading = (
+                tol if label == "reported" else (10 * tol if tol < 1e-4 else HEADING_TOLERANCE)
+            )
+            assert abs(d[3]) < heading, (i, label, d)
         origins = np.array([frames[k][:3, 3] for k in REPLAY_FRAMES] + [ee[:3, 3]])
         points = np.column_stack([R * np.arctan2(origins[:, 1], origins[:, 0]), origins[:, 2]])
         assert _circle_clearance(points, obstacles, R) >= 0.0, i
@@ -267,12 +273,19 @@ def test_coverage_reports_the_part_blocked_by_an_inlet(welds, robot):
         welds.scenario, weld, robot, dataclasses.replace(welds.settings, clearance_3d_period=0)
     )
     fractions = inspection.coverage.fractions()
-    # inlet 1 (z0 = 0.62, r = 0.06) takes the weld from z = 0.56 on
-    assert fractions["blocked_inlet"] == pytest.approx(0.04 / 0.13, abs=0.01)
-    assert fractions["inspected"] == pytest.approx(1 - 0.04 / 0.13, abs=0.01)
+    # inlet 1 (z0 = 0.62, r = 0.06) takes the weld from z = 0.56 on in the developed view; in
+    # 3D the probe body in front of ee meets it earlier: the 3D safety layer stops it at its
+    # safety distance to the inlet, and the rest of the weld is blocked by the inlet
+    assert fractions["blocked_inlet"] >= 0.04 / 0.13 - 0.01
+    assert fractions["inspected"] + fractions["blocked_inlet"] == pytest.approx(1.0)
     states = [s for s, _, _ in inspection.coverage.intervals()]
     assert states == ["inspected", "blocked_inlet"]
-    assert inspection.clearances.minimum.min() >= 0.0
+    tr = inspection.tracking
+    held = np.flatnonzero((tr.phase == 1) & (tr.safety_scale < 1.0))
+    assert held.size and all(" - inlet_1 " in tr.safety_reason[k] for k in held)
+    probe_d_s = SafetySettings().clearance.probe
+    assert 0.0 <= tr.clearance[held[-1], 2] <= probe_d_s + 1e-3  # stopped at its d_s
+    assert np.nanmin(tr.clearance[:, :3]) >= 0.0
 
 
 def test_coverage_reports_the_part_out_of_reach(welds, robot):
