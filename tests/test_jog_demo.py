@@ -237,11 +237,11 @@ def test_alternative_mode_jogs_the_tool_in_the_moving_frame(seed):
     q0 = session.q[7:].copy()
     x0 = session.controller.task_coordinates(q0)
     rotation = task.frame_rotation(x0)
-    for _ in range(25):
-        session.step(np.array([0.0, 0.0, 0.03, 0.0, 0.0]))  # along z_f = x_6
+    for _ in range(25):  # back along z_f = x_6: up, away from the pipe the probe nearly
+        session.step(np.array([0.0, 0.0, -0.03, 0.0, 0.0]))  # touches (forward is halted)
     x1 = session.controller.task_coordinates(session.q[7:])
     moved = rotation.T @ (x1[:3] - x0[:3])  # the tool's displacement in F_f
-    assert moved[2] > 0.5 * 0.03 * 0.1 and abs(moved[2]) > 3 * np.abs(moved[:2]).max()
+    assert moved[2] < -0.5 * 0.03 * 0.1 and abs(moved[2]) > 3 * np.abs(moved[:2]).max()
     np.testing.assert_array_equal(session.q[:7], session.start[:7])
 
 
