@@ -35,7 +35,8 @@ Cases (``--list``):
   ``pink.solve_ik`` (FrameTask on ``ee`` + PostureTask, model limits) on the same robot,
   when pink and a QP solver are importable (``pip install -e ".[bench]"``);
 - ``obstacles.N``: the step with N obstacles scattered over the developed view, a quarter of
-  them placed on the arm's extremal points or links so that their terms are active;
+  them placed on the arm's extremal points or links so that their terms are active (3D
+  layer off: as 3D inlets those would contain the arm);
 - ``dof.N``: the step of a full ROBIN with N = 7 + 2 cells joints (seed obstacles).
 
 The results go to a JSON file (default ``benchmarks/results.json``, not committed). Speed is
@@ -144,14 +145,16 @@ def seed_setup(cells: int = 3, quick: bool = False):
     else:
         robot = robin_pin.load("full", cells=cells, **scenario.robot_parameters)
     runner = scenario.controller(robot)
-    q = scenario.start_configuration(robot)
+    q = scenario.start_configuration(robot, runner)
     steps, stride = (20, 5) if quick else (50, 10)
     inputs = []
     for segment in scenario.script:
+        xdot = np.zeros(runner.dim)  # the script's l, z, h, alpha; tilt held
+        xdot[: len(segment.xdot)] = segment.xdot
         for k in range(steps):
             if k % stride == 0:
-                inputs.append((q.copy(), np.array(segment.xdot, dtype=float)))
-            q = runner.step(q, segment.xdot, scenario.dt).q
+                inputs.append((q.copy(), xdot.copy()))
+            q = runner.step(q, xdot, scenario.dt).q
     return scenario, robot, scenario.controller(robot), inputs
 
 
@@ -462,9 +465,11 @@ def worker(name: str, budget: float, quick: bool) -> dict:
 
         count = int(name.split(".")[1])
         obstacles = scattered_obstacles(count, controller, inputs, scenario.pipe_radius)
-        # as scenario.controller(robot), with these obstacles in place of the seed's
+        # as scenario.controller(robot), with these obstacles in place of the seed's; without
+        # the 3D layer: the case measures the developed-view objective's cost per obstacle,
+        # and a quarter of them sit on the arm (as 3D inlets they would contain it)
         controller = JogController(
-            robot, scenario.pipe_radius, obstacles, **scenario.controller_options
+            robot, scenario.pipe_radius, obstacles, safety=None, **scenario.controller_options
         )
         stats = step_case(controller, inputs, dt, budget, quick, info)
         info["active_pairs"] = active_pairs(controller, inputs)

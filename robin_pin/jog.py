@@ -626,7 +626,7 @@ class JogController:
                 q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)
         if safety is not None:
             qdot, shortened = self._safety.limit_acceleration(
-                qdot, previous_qdot, dt, jac, solution.free
+                qdot, previous_qdot, dt, jac, solution.free, self.velocity_limit
             )
             if shortened:
                 q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)

@@ -371,25 +371,33 @@ class SafetyLayer:
         dt: float,
         jac: np.ndarray,
         free: np.ndarray,
+        vmax: np.ndarray,
     ) -> tuple[np.ndarray, bool]:
         """``qdot`` (n,) within the joint acceleration limits of ``previous_qdot`` (a (0,)
         array: unknown, no limit) over ``dt``, the task keeping priority as for the velocity
         limits: the change in the null space of ``jac`` (m, n) (over the ``free`` joints) is
         shortened first, the change of the task motion (direction kept) only if it alone is
-        too large. Returns the velocity and whether it was shortened."""
+        too large. Where that would leave the velocity limits ``vmax`` (n,) (both ends are
+        within them, their split need not be), the whole change is shortened instead.
+        Returns the velocity and whether it was shortened."""
         acceleration = self.joint_acceleration
-        if _excess(qdot, previous_qdot, acceleration, dt) <= 1.0:
+        excess = _excess(qdot, previous_qdot, acceleration, dt)
+        if excess <= 1.0:
             return qdot, False
         change = qdot - previous_qdot
         null = _null_projector(jac, free) @ change
         task = change - null
-        excess = _excess(previous_qdot + task, previous_qdot, acceleration, dt)
-        if excess > 1.0:  # the task's change alone is too large: shorten it, no null change
-            return previous_qdot + task / excess, True
-        room = acceleration * dt - np.abs(task)  # >= 0: what the null-space change may use
-        with np.errstate(divide="ignore", invalid="ignore"):
-            share = np.where(np.abs(null) > 0.0, room / np.abs(null), np.inf)
-        return previous_qdot + task + min(1.0, float(share.min())) * null, True
+        task_excess = _excess(previous_qdot + task, previous_qdot, acceleration, dt)
+        if task_excess > 1.0:  # the task's change alone is too large: shorten it, no null
+            out = previous_qdot + task / task_excess
+        else:
+            room = acceleration * dt - np.abs(task)  # >= 0: what the null-space change may use
+            with np.errstate(divide="ignore", invalid="ignore"):
+                share = np.where(np.abs(null) > 0.0, room / np.abs(null), np.inf)
+            out = previous_qdot + task + min(1.0, float(share.min())) * null
+        if np.any(np.abs(out) > vmax):  # between the two velocities: within both limits
+            out = previous_qdot + change / excess
+        return out, True
 
 
 def _levers(model: pin.Model, frame_ids: np.ndarray, capsules) -> np.ndarray:

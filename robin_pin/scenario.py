@@ -170,7 +170,9 @@ class Scenario:
                     f"{float(model.upperPositionLimit[i])!r}]"
                 )
         controller = self.controller(robot) if controller is None else controller
-        parameters = self.robot_parameters if self.variant == "full" else {}
+        parameters = {}
+        if self.variant == "full":  # the robot may have other cells than the scenario says
+            parameters = {**self.robot_parameters, "cells": (model.nq - 7) // 2}
         return start_for(controller, parameters, self.start, f"{self.source}: start")
 
 

@@ -130,8 +130,10 @@ def damped_solve(
         return task, inverse, sigma_min, damping, scale, beta
     plain = inverse
     for col in columns:
-        if metric[col] != 1.0:
-            plain = damped_inverse(jac, columns, np.ones(n), threshold, max_damping)[0]
+        if metric[col] != 1.0:  # weighted: the null space needs the plain inverse
+            plain = _unweighted(jac, columns, damping)
+            if plain.size == 0:  # singular and undamped: drop that direction, as above
+                plain = damped_inverse(jac, columns, np.ones(n), threshold, max_damping)[0]
             break
     moved = np.zeros(m)  # J_f g
     for col in columns:
@@ -151,6 +153,50 @@ def damped_solve(
     for col in columns:  # task + beta null = qdot
         task[col] += beta * projected[col]
     return task, inverse, sigma_min, damping, scale, beta
+
+
+@njit(cache=True)
+def _unweighted(jac, columns, damping):  # pragma: no cover - compiled
+    """(J J^T + lambda^2 I)^-1 (m, m) over the joints ``columns`` by a Cholesky
+    factorisation (the matrix is symmetric positive definite unless J is singular and
+    lambda is 0: then (0, 0), and the caller falls back to the eigendecomposition)."""
+    m = jac.shape[0]
+    gram = np.empty((m, m))
+    for a in range(m):
+        for b in range(a, m):
+            total = 0.0
+            for col in columns:
+                total += jac[a, col] * jac[b, col]
+            gram[a, b] = gram[b, a] = total
+        gram[a, a] += damping * damping
+    lower = np.zeros((m, m))
+    for i in range(m):
+        for j in range(i + 1):
+            total = gram[i, j]
+            for k in range(j):
+                total -= lower[i, k] * lower[j, k]
+            if i == j:
+                if total <= 1e-14 * max(gram[i, i], 1e-300):
+                    return np.zeros((0, 0))
+                lower[i, i] = math.sqrt(total)
+            else:
+                lower[i, j] = total / lower[j, j]
+    inverse_lower = np.zeros((m, m))  # L^-1, then (L L^T)^-1 = L^-T L^-1
+    for i in range(m):
+        inverse_lower[i, i] = 1.0 / lower[i, i]
+        for j in range(i):
+            total = 0.0
+            for k in range(j, i):
+                total -= lower[i, k] * inverse_lower[k, j]
+            inverse_lower[i, j] = total / lower[i, i]
+    out = np.zeros((m, m))
+    for a in range(m):
+        for b in range(m):
+            total = 0.0
+            for k in range(max(a, b), m):
+                total += inverse_lower[k, a] * inverse_lower[k, b]
+            out[a, b] = total
+    return out
 
 
 @njit(cache=True)

@@ -269,3 +269,19 @@ def test_skipping_far_pairs_changes_no_step(full_robot):
             exact = evaluating.safety_layer._buffers[0]
             assert np.all(bounds <= exact + 1e-12)
             q1, q2 = a.q, b.q
+
+
+def test_null_space_inverse_is_the_unweighted_one(rng):
+    """The solver's null space keeps the plain projector: its (J J^T + lambda^2 I)^-1 by
+    Cholesky equals the eigendecomposition's (the solver's own), at seeded random
+    Jacobians, with and without damping."""
+    from robin_pin.solver import _unweighted, damped_inverse
+
+    columns = np.arange(13)
+    for k in range(50):
+        jac = rng.normal(size=(5, 13))
+        damping = 0.05 * (k % 2)
+        plain, _, _ = damped_inverse(jac, columns, np.ones(13), 1e9 if damping else 1e-12, damping)
+        np.testing.assert_allclose(
+            _unweighted(jac, columns, damping), plain, rtol=1e-10, atol=1e-12
+        )
