@@ -353,9 +353,10 @@ def matlab_case(scenario, controller, inputs, budget, quick, info):
     info["seam"] = "matlab_style.MatlabStyleJog.step (D-H loop, pinv, python loops)"
     info["nq"] = baseline.n
     step, dt = baseline.step, scenario.dt
+    report = [(q, xdot[:4].copy()) for q, xdot in inputs]  # the report's l, z, h, alpha
 
     def fn(i):
-        q, xdot = inputs[i]
+        q, xdot = report[i]
         step(q, xdot, dt)
 
     return measure(fn, len(inputs), budget, quick)

@@ -594,7 +594,10 @@ class JogController:
         if not (type(dt) is float and 0.0 < dt < math.inf):  # the common case, checked fast
             dt = real("dt", dt, positive=True)
         plan = self._plan if self._stack is None else self._plan_developed_view
-        previous_qdot = self._continued_velocity(q, dt)
+        last = self._last_qdot  # the velocity the robot has, when q continues the last step
+        if last is None or not _continues(q, self._last_q, self._joints[_JUMP], dt):
+            last = _NONE
+        previous_qdot = last
         xdot, task_limited = self._limit_command(xdot, dt)
         was_jogged = self._jogged.copy()
         q, states, x, error, jac, solution = plan(q, xdot, dt, target)
@@ -703,13 +706,6 @@ class JogController:
             padded[:-1] = as_vector(values, self.dim - 1, name)
             values = padded
         return _kernel_vector(values, self.dim, name)
-
-    def _continued_velocity(self, q: np.ndarray, dt: float) -> np.ndarray:
-        """The last step's qdot when ``q`` continues it (within two steps at the velocity
-        limits of the last output), else (0,): a new start, its velocity unknown."""
-        if self._last_qdot is None or not _continues(q, self._last_q, self._joints[_JUMP], dt):
-            return _NONE
-        return self._last_qdot
 
     def _make_safe(self, q, jac, solution, previous_qdot, dt):
         """The plan's solution made safe by the 3D layer (:meth:`SafetyLayer.constrain`)."""

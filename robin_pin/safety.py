@@ -235,6 +235,13 @@ class SafetyLayer:
             np.full(total, -np.inf), np.full(nv, np.inf), np.zeros(len(capsules)),
         )  # fmt: skip
         _warm_up(nv)
+        # the compiled check's arguments after (q, qdot, previous qdot, dt), the same arrays
+        # every step when the placements are read in place (data.J is a view as well)
+        self._arguments = None
+        if self._live is not None:
+            self._arguments = (
+                self._live, self._frame_ids, data.J, *self._static, *self._buffers
+            )  # fmt: skip
 
     def _build_pairs(self) -> _Pairs:
         s = self.settings
@@ -347,10 +354,12 @@ class SafetyLayer:
         velocity the robot has (a (0,) array: unknown, a new start); ``jac`` (m, n) the task
         Jacobian, ``free`` (n,) the joints the solve could move, ``limits`` the lower, upper
         and velocity limits (3, n). Returns ``qdot`` itself when it is safe as planned."""
-        table, rows = self._table()
-        count, closest, violated = _check(
-            q, qdot, previous_qdot, dt, table, rows, self._data.J, *self._static, *self._buffers
-        )
+        if self._arguments is None:  # placements copied: the table is refilled each step
+            table, rows = self._table()
+            arguments = (table, rows, self._data.J, *self._static, *self._buffers)
+        else:
+            arguments = self._arguments
+        count, closest, violated = _check(q, qdot, previous_qdot, dt, *arguments)
         distances, group_min = self._buffers[0], self._buffers[6]
         clearance = GroupClearance(*group_min.tolist())
         name, nearest = self._pairs.names[closest], float(distances[closest])
