@@ -34,8 +34,9 @@ PIPE, CYLINDER, BOX, TORUS = 0, 1, 2, 3
 #: Width of an obstacle table row.
 ROW = 20
 _GOLDEN = 0.5 * (math.sqrt(5.0) - 1.0)
-#: Golden-section iterations (the bracket shrinks to 0.618^n of the segment: 4e-7 of it).
-SEARCH_ITERATIONS = 30
+#: Golden-section iterations: the bracket shrinks to 0.618^20 = 7e-5 of the segment (18 um
+#: of a 0.25 m link), and the distance, flat at its minimum, is off by its square (< 1e-9 m).
+SEARCH_ITERATIONS = 20
 
 
 @njit(cache=True)

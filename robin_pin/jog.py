@@ -400,6 +400,7 @@ class JogController:
         )
         self._joints.flags.writeable = False
         self._limits = self._joints[[_LOWER, _UPPER, _VMAX]]
+        self._vlimit = self._joints[_VLIMIT]
         self._degenerable = tuple(t for t in self.tasks if hasattr(t, "degenerate"))
         self._q_shape, self._x_shape = (model.nq,), (self.dim,)
         m, n = self.dim, model.nv
@@ -604,10 +605,10 @@ class JogController:
         safety = None
         if self._safety is not None:  # data holds the kinematics at q
             solution, safety = self._make_safe(q, jac, solution, previous_qdot, dt)
-            if task_limited or (self._tilt is not None and abs(x[self._tilt]) > TILT_SINGULAR):
+            singular = self._tilt is not None and abs(x[self._tilt]) > TILT_SINGULAR
+            if task_limited or singular:
                 safety = safety._replace(
-                    task_limited=task_limited + safety.task_limited,
-                    heading_singular=self._tilt is not None and abs(x[self._tilt]) > TILT_SINGULAR,
+                    task_limited=task_limited + safety.task_limited, heading_singular=singular
                 )
         if self._task_limits is not None:
             self._last_x = x + solution.promised
@@ -629,7 +630,7 @@ class JogController:
                 q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)
         if safety is not None:
             qdot, shortened = self._safety.limit_acceleration(
-                qdot, previous_qdot, dt, jac, solution.free, self.velocity_limit
+                qdot, previous_qdot, dt, jac, solution.free, self._vlimit
             )
             if shortened:
                 q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)
