@@ -218,30 +218,42 @@ class SafetyLayer:
         self._copy = np.zeros((self._frame_ids.size, 12))
         p = self._pairs
         total = p.kinds.size
-        # what the compiled check reads (fixed) and writes (buffers) every step
-        self._static = (
+        # what the compiled check reads (fixed), packed into few arrays (each argument of a
+        # compiled call costs): the bodies (B, 7 + n: ends a, b, radius, levers), the solids,
+        # the pairs (P, 4: kind, first, second, group), the joint supports, the settings
+        # (influence, approach speed, far, the n acceleration limits)
+        self._bodies = np.hstack([
             np.array([[*c.a, *c.b, c.radius] for c in capsules]).reshape(-1, 7),
-            self.solids, p.kinds, p.first, p.second, p.allowance, p.groups,
-            support_mask(model, [int(i) for i in self._frame_ids]), acceleration,
             _levers(model, self._frame_ids, capsules),
-            np.array([settings.influence, settings.approach_speed, FAR]),
-        )  # fmt: skip
-        # written by every step: distances, witnesses, normals, damper rows, bounds and pairs,
-        # group minima; the pairs' slack, the last q and the bodies' motion since (a first
-        # call evaluates every pair: the last q is unknown, inf)
-        self._buffers = (
-            np.zeros(total), np.zeros((total, 6)), np.zeros((total, 3)), np.zeros((total, nv)),
-            np.zeros(total), np.zeros(total, dtype=np.int64), np.zeros(len(GroupClearance._fields)),
-            np.full(total, -np.inf), np.full(nv, np.inf), np.zeros(len(capsules)),
-        )  # fmt: skip
+        ])  # fmt: skip
+        self._pair_table = np.column_stack([p.kinds, p.first, p.second, p.groups])
+        self._support = support_mask(model, [int(i) for i in self._frame_ids])
+        self._settings = np.concatenate(
+            [[settings.influence, settings.approach_speed, FAR], acceleration]
+        )
+        # and writes every step: the pairs' allowance and slack (P, 2; slack -inf: evaluate),
+        # their distance, witnesses and normal (P, 10), the damper rows, bounds and pairs, and
+        # the state (the last q, inf at first; the group minima; the bodies' motion since)
+        self._pair_state = np.column_stack([p.allowance, np.full(total, -np.inf)])
+        self._work = np.zeros((total, 10))
+        self._A, self._bound = np.zeros((total, nv)), np.zeros(total)
+        self._active = np.zeros(total, dtype=np.int64)
+        self._state = np.concatenate(
+            [np.full(nv, np.inf), np.zeros(len(GroupClearance._fields)), np.zeros(len(capsules))]
+        )
         _warm_up(nv)
         # the compiled check's arguments after (q, qdot, previous qdot, dt), the same arrays
         # every step when the placements are read in place (data.J is a view as well)
         self._arguments = None
         if self._live is not None:
-            self._arguments = (
-                self._live, self._frame_ids, data.J, *self._static, *self._buffers
-            )  # fmt: skip
+            self._arguments = self._check_arguments(self._live, self._frame_ids)
+
+    def _check_arguments(self, table: np.ndarray, rows: np.ndarray) -> tuple:
+        return (
+            table, rows, self._data.J, self._bodies, self.solids, self._pair_table,
+            self._pair_state, self._support, self._settings, self._work, self._A, self._bound,
+            self._active, self._state,
+        )  # fmt: skip
 
     def _build_pairs(self) -> _Pairs:
         s = self.settings
@@ -306,13 +318,13 @@ class SafetyLayer:
     def _exact(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Every pair's distance, witness points and normal, all exact (new arrays)."""
         table, rows = self._table()
-        ends, solids, kinds, first, second, allowance = self._static[:6]
-        total = kinds.size
-        distances, witness, normals = np.zeros(total), np.zeros((total, 6)), np.zeros((total, 3))
-        _pair_distances(table, rows, ends, solids, kinds, first, second, allowance, np.inf,
-                        distances, witness, normals, np.full(total, -np.inf),
-                        np.zeros(ends.shape[0]))  # fmt: skip
-        return distances, witness, normals
+        state = self._pair_state.copy()
+        state[:, 1] = -np.inf  # no pair skipped
+        work = np.zeros_like(self._work)
+        moved = np.zeros(self._bodies.shape[0])
+        _pair_distances(table, rows, self._bodies, self.solids, self._pair_table, state, np.inf,
+                        work, moved)  # fmt: skip
+        return work[:, 0], work[:, 1:7], work[:, 7:10]
 
     def distances_and_jacobian(self) -> tuple[np.ndarray, np.ndarray]:
         """Signed distances (pairs,) [m] of every pair, exact, and their Jacobian d/dq
@@ -320,10 +332,8 @@ class SafetyLayer:
         ``computeJointJacobians`` and ``updateFramePlacements``): the rows are n . v of the
         witness points (the damper rows of the step)."""
         distances, witness, normals = self._exact()
-        _, _, kinds, first, second = self._static[:5]
-        support = self._static[7]
-        jacobian = np.zeros((kinds.size, self._data.J.shape[1]))
-        _rate_rows(self._data.J, kinds, first, second, support, witness, normals, jacobian)
+        jacobian = np.zeros((distances.size, self._data.J.shape[1]))
+        _rate_rows(self._data.J, self._pair_table, self._support, witness, normals, jacobian)
         return distances, jacobian
 
     def clearance_at(self, q: np.ndarray) -> GroupClearance:
@@ -354,18 +364,17 @@ class SafetyLayer:
         velocity the robot has (a (0,) array: unknown, a new start); ``jac`` (m, n) the task
         Jacobian, ``free`` (n,) the joints the solve could move, ``limits`` the lower, upper
         and velocity limits (3, n). Returns ``qdot`` itself when it is safe as planned."""
-        if self._arguments is None:  # placements copied: the table is refilled each step
-            table, rows = self._table()
-            arguments = (table, rows, self._data.J, *self._static, *self._buffers)
-        else:
-            arguments = self._arguments
+        arguments = self._arguments
+        if arguments is None:  # placements copied: the table is refilled each step
+            arguments = self._check_arguments(*self._table())
         count, closest, violated = _check(q, qdot, previous_qdot, dt, *arguments)
-        distances, group_min = self._buffers[0], self._buffers[6]
-        clearance = GroupClearance(*group_min.tolist())
-        name, nearest = self._pairs.names[closest], float(distances[closest])
+        n = q.size
+        clearance = GroupClearance(*self._state[n : n + 4].tolist())
+        name, nearest = self._pairs.names[closest], float(self._work[closest, 0])
         if not violated:
             return qdot, SafetyReport(1.0, False, "", name, nearest, clearance)
-        A, bound, active = self._buffers[3][:count], self._buffers[4][:count], self._buffers[5]
+        distances = self._work[:, 0]
+        A, bound, active = self._A[:count], self._bound[:count], self._active
         safe, scale, binding = _resolve(qdot, jac, free, A, bound, q, limits, dt)
         reason = ""
         if scale < 1.0:
@@ -389,6 +398,8 @@ class SafetyLayer:
         too large. Where that would leave the velocity limits ``vmax`` (n,) (both ends are
         within them, their split need not be), the whole change is shortened instead.
         Returns the velocity and whether it was shortened."""
+        if previous_qdot.size == 0:  # a new start: the velocity is unknown
+            return qdot, False
         acceleration = self.joint_acceleration
         excess = _excess(qdot, previous_qdot, acceleration, dt)
         if excess <= 1.0:
@@ -579,20 +590,23 @@ def _resolve(qdot, jac, free, A, bound, q, limits, dt):
 
 @njit(cache=True)
 def _pair_distances(
-    table, rows, ends, solids, kinds, first, second, allowance, far, distances, witness,
-    normals, slack, moved,
+    table, rows, bodies, solids, pairs, pair_state, far, work, moved
 ):  # fmt: skip  # pragma: no cover - compiled
-    """Writes the distance (pairs,), the witness points on the first and second body
-    (pairs, 6) and the normal (pairs, 3) of every pair. The bodies (B, 7: a, b, radius in
-    their frame) are placed by the rows ``rows`` of the placement ``table`` (K, 12)
-    [rotation column-major, translation]. A pair farther than ``far`` beyond its
-    ``allowance`` by the bound of its bounding spheres keeps that bound (a lower bound,
-    with no witness).
+    """Writes into ``work`` (pairs, 10) the distance, the witness points on the first and
+    second body (6) and the normal (3) of every pair (``pairs`` (P, 4): kind, first, second,
+    group). The bodies (B, 7 + n: a, b, radius in their frame, then their levers) are placed
+    by the rows ``rows`` of the placement ``table`` (K, 12) [rotation column-major,
+    translation]; ``pair_state`` (P, 2) holds each pair's allowance and slack. A pair
+    farther than ``far`` beyond its allowance by the bound of its bounding spheres keeps
+    that bound (a lower bound, with no witness).
 
     Temporal coherence: ``slack`` (pairs,) is how far beyond ``allowance + far`` each pair
     was at the last call (updated here; -inf: unknown) and ``moved`` (B,) how far each body
     can have moved since [m]: a pair whose slack exceeds the motion of its two bodies is
     still that far at least, and keeps the lower bound without being evaluated."""
+    ends, kinds, first, second = bodies[:, :7], pairs[:, 0], pairs[:, 1], pairs[:, 2]
+    allowance, slack = pair_state[:, 0], pair_state[:, 1]
+    distances, witness, normals = work[:, 0], work[:, 1:7], work[:, 7:10]
     count = ends.shape[0]
     a, b = np.empty((count, 3)), np.empty((count, 3))
     reach = np.empty(count)  # radius of each capsule's bounding sphere
@@ -653,55 +667,52 @@ def _pair_distances(
 
 
 @njit(cache=True)
-def _rate_row(
-    joint_jacobians, kind, first, second, support, witness, normal, row
-):  # pragma: no cover
-    """Writes d(distance)/dq of one pair into ``row`` (n,): n . v of the witness point on
-    the first body, minus that of the second for a body pair."""
+def _rate_row(joint_jacobians, pair, support, witness, normal, row):  # pragma: no cover
+    """Writes d(distance)/dq of one pair (kind, first, second, group) into ``row`` (n,): n .
+    v of the witness point on the first body, minus that of the second for a body pair."""
     row[:] = 0.0
-    point_rate_row(joint_jacobians, support[first], witness[:3], normal, row, 1.0)
-    if kind == _BODY:
-        point_rate_row(joint_jacobians, support[second], witness[3:], normal, row, -1.0)
+    point_rate_row(joint_jacobians, support[pair[1]], witness[:3], normal, row, 1.0)
+    if pair[0] == _BODY:
+        point_rate_row(joint_jacobians, support[pair[2]], witness[3:], normal, row, -1.0)
 
 
 @njit(cache=True)
-def _rate_rows(
-    joint_jacobians, kinds, first, second, support, witness, normals, out
-):  # pragma: no cover
+def _rate_rows(joint_jacobians, pairs, support, witness, normals, out):  # pragma: no cover
     """:func:`_rate_row` of every pair into ``out`` (pairs, n)."""
-    for p in range(kinds.size):
-        _rate_row(joint_jacobians, kinds[p], first[p], second[p], support, witness[p],
-                  normals[p], out[p])  # fmt: skip
+    for p in range(pairs.shape[0]):
+        _rate_row(joint_jacobians, pairs[p], support, witness[p], normals[p], out[p])
 
 
 @njit(cache=True)
 def _check(
-    q, qdot, previous_qdot, dt, table, rows, joint_jacobians, ends, solids, kinds, first,
-    second, allowance, groups, support, acceleration, levers, params, distances, witness,
-    normals, A, bound, active, group_min, slack, last_q, moved,
+    q, qdot, previous_qdot, dt, table, rows, joint_jacobians, bodies, solids, pairs,
+    pair_state, support, settings, work, A, bound, active, state,
 ):  # fmt: skip  # pragma: no cover - compiled
     """The velocity dampers of one step (module doc, steps 1-3), written into the buffers:
-    the distances, rows A (k, n) and bounds (k,) of the dampers within the influence zone
-    (``params`` = influence, approach speed, far) and their pair indices ``active``, the
-    smallest distance per group. d_s = ``allowance`` + the approach speed at
-    ``previous_qdot`` ((0,): unknown) times (T / 2 + dt), T the stopping time within the
-    joint ``acceleration`` limits. Far pairs are skipped while the joints' motion since the
-    last call (``last_q``, updated; ``levers`` (B, n) bound each body's displacement per
-    radian of each joint) cannot have brought them near (:func:`_pair_distances`). Returns
-    k, the pair with the smallest distance beyond its allowance and whether ``qdot``
-    violates a damper."""
-    influence, approach_speed, far = params[0], params[1], params[2]
+    the distances (``work``), rows A (k, n) and bounds (k,) of the dampers within the
+    influence zone and their pair indices ``active``, the smallest distance per group
+    (``state``: the last q (n,), the group minima (4,), the bodies' motion (B,)).
+    ``settings``: influence, approach speed, far, the joints' acceleration limits (n,).
+    d_s = the pair's allowance + the approach speed at ``previous_qdot`` ((0,): unknown)
+    times (T / 2 + dt), T the stopping time within the acceleration limits. Far pairs are
+    skipped while the joints' motion since the last call (the bodies' levers bound each
+    one's displacement per radian of each joint) cannot have brought them near
+    (:func:`_pair_distances`). Returns k, the pair with the smallest distance beyond its
+    allowance and whether ``qdot`` violates a damper."""
+    n = q.size
+    levers, kinds, groups = bodies[:, 7:], pairs[:, 0], pairs[:, 3]
+    allowance, distances = pair_state[:, 0], work[:, 0]
+    witness, normals = work[:, 1:7], work[:, 7:10]
+    influence, approach_speed, far = settings[0], settings[1], settings[2]
+    acceleration = settings[3:]
+    last_q, group_min, moved = state[:n], state[n : n + 4], state[n + 4 :]
     for k in range(moved.size):  # how far each body can have moved since the last call
         total = 0.0
         for col in range(q.size):
             total += abs(q[col] - last_q[col]) * levers[k, col]
         moved[k] = total if math.isfinite(total) else np.inf
     last_q[:] = q
-    _pair_distances(
-        table, rows, ends, solids, kinds, first, second, allowance, influence + far,
-        distances, witness, normals, slack, moved,
-    )  # fmt: skip
-    n = joint_jacobians.shape[1]
+    _pair_distances(table, rows, bodies, solids, pairs, pair_state, influence + far, work, moved)
     previous = previous_qdot if previous_qdot.size else np.zeros(n)
     stop_time = dt
     for col in range(n):
@@ -716,8 +727,7 @@ def _check(
         if d - allowance[p] >= influence + far:
             continue
         row = A[count]
-        _rate_row(joint_jacobians, kinds[p], first[p], second[p], support, witness[p],
-                  normals[p], row)  # fmt: skip
+        _rate_row(joint_jacobians, pairs[p], support, witness[p], normals[p], row)
         rate, planned = 0.0, 0.0
         for col in range(n):
             planned += row[col] * qdot[col]

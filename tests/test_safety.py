@@ -259,15 +259,15 @@ def test_skipping_far_pairs_changes_no_step(full_robot):
     scenario = robin_pin.load_scenario("seed")
     skipping, evaluating = scenario.controller(full_robot), scenario.controller(full_robot)
     q1 = q2 = scenario.start_configuration(full_robot, skipping)
-    slack = evaluating.safety_layer._buffers[7]  # the per-pair slack of the skip logic
+    slack = evaluating.safety_layer._pair_state[:, 1]  # the per-pair slack of the skip logic
     for segment in scenario.script:
         for _ in range(60):
             a = skipping.step(q1, segment.xdot, scenario.dt)
             slack[:] = -np.inf  # forget: every pair evaluated
             b = evaluating.step(q2, segment.xdot, scenario.dt)
             np.testing.assert_array_equal(a.q, b.q)
-            bounds = skipping.safety_layer._buffers[0]
-            exact = evaluating.safety_layer._buffers[0]
+            bounds = skipping.safety_layer._work[:, 0]
+            exact = evaluating.safety_layer._work[:, 0]
             assert np.all(bounds <= exact + 1e-12)
             q1, q2 = a.q, b.q
 
