@@ -13,7 +13,10 @@ from robin_pin.exceptions import (
 from robin_pin.jog import JogController, JogStep, alternative_controller, conventional_controller
 from robin_pin.kernel_cache import drop_stale_kernels
 from robin_pin.objective import CircularObstacle, InletObstacle, Objective
+from robin_pin.safety import SafetySettings
+from robin_pin.safety_report import GroupClearance, SafetyReport
 from robin_pin.scenario import Scenario, load_scenario
+from robin_pin.scene import Box, Cylinder
 
 drop_stale_kernels()  # numba loads a cached kernel at its first call, not at import
 
@@ -22,15 +25,20 @@ __all__ = [
     "PARAMETERS",
     "REPORT_COORDINATES",
     "VARIANTS",
+    "Box",
     "CircularObstacle",
     "ConfigurationError",
+    "Cylinder",
     "FrameError",
+    "GroupClearance",
     "InletObstacle",
     "JogController",
     "JogStep",
     "Objective",
     "ParameterError",
     "RobinError",
+    "SafetyReport",
+    "SafetySettings",
     "Scenario",
     "ScenarioError",
     "SingularityError",

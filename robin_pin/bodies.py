@@ -40,12 +40,10 @@ ON_PIPE_LINKS: tuple[str, ...] = ("cell_1", "cell_2")
 
 
 class Capsule(NamedTuple):
-    """A segment ``a``-``b`` (3,) [m] in the frame ``frame`` (a Pinocchio frame name, the
-    link) swept by a sphere of ``radius`` [m]; ``name`` its link, ``group`` its index in
-    :data:`GROUPS`."""
+    """A segment ``a``-``b`` (3,) [m] in the frame of its link ``name`` (a Pinocchio frame)
+    swept by a sphere of ``radius`` [m]; ``group`` its index in :data:`GROUPS`."""
 
     name: str
-    frame: str
     a: np.ndarray
     b: np.ndarray
     radius: float
@@ -156,7 +154,7 @@ def robot_bodies(robot: pin.RobotWrapper) -> RobotBodies:
         in_link = pin.SE3(frame.placement).inverse() * g.placement
         a, b, radius = enclosing_capsule(g.geometry, in_link)
         index[k] = len(capsules)
-        capsules.append(Capsule(frame.name, frame.name, a, b, radius, _group(frame.name)))
+        capsules.append(Capsule(frame.name, a, b, radius, _group(frame.name)))
     rail = _rail(model, rail_geometries) if rail_geometries else None
     pairs, rail_pairs = set(), set()
     for pair in collision.collisionPairs:

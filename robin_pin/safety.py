@@ -201,7 +201,7 @@ class SafetyLayer:
         self._groups = np.array([c.group for c in capsules], dtype=np.int64)
         self.solids, self.solid_names = _solid_rows(radius, inlets, scene, self.bodies.rail)
         self._pairs = self._build_pairs()
-        self._frame_ids = np.array([model.getFrameId(c.frame) for c in capsules])
+        self._frame_ids = np.array([model.getFrameId(c.name) for c in capsules])
         nv = model.nv
         if settings.joint_acceleration is not None:
             acceleration = np.array(settings.joint_acceleration, dtype=float)

@@ -63,10 +63,8 @@ def symmetric_eigen(matrix):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def damped_inverse(jac, columns, metric, threshold, max_damping):  # pragma: no cover
-    """(J M J^T + lambda^2 I)^-1 (m, m) over the joints ``columns``, with M = diag(``metric``),
-    its sigma_min and lambda = max_damping sqrt(1 - (sigma_min / threshold)^2) below the
-    threshold (else 0); an exactly singular direction with no damping is dropped."""
+def _gram(jac, columns, metric, damping):  # pragma: no cover - compiled
+    """J M J^T + lambda^2 I (m, m) over the joints ``columns``, M = diag(``metric``)."""
     m = jac.shape[0]
     gram = np.empty((m, m))
     for a in range(m):
@@ -75,7 +73,17 @@ def damped_inverse(jac, columns, metric, threshold, max_damping):  # pragma: no 
             for col in columns:
                 total += jac[a, col] * jac[b, col] * metric[col]
             gram[a, b] = gram[b, a] = total
-    values, vectors = symmetric_eigen(gram)
+        gram[a, a] += damping * damping
+    return gram
+
+
+@njit(cache=True)
+def damped_inverse(jac, columns, metric, threshold, max_damping):  # pragma: no cover
+    """(J M J^T + lambda^2 I)^-1 (m, m) over the joints ``columns``, with M = diag(``metric``),
+    its sigma_min and lambda = max_damping sqrt(1 - (sigma_min / threshold)^2) below the
+    threshold (else 0); an exactly singular direction with no damping is dropped."""
+    m = jac.shape[0]
+    values, vectors = symmetric_eigen(_gram(jac, columns, metric, 0.0))
     sigma_min = math.sqrt(max(values[0], 0.0))
     damping = 0.0
     if sigma_min < threshold:
@@ -161,14 +169,7 @@ def _unweighted(jac, columns, damping):  # pragma: no cover - compiled
     factorisation (the matrix is symmetric positive definite unless J is singular and
     lambda is 0: then (0, 0), and the caller falls back to the eigendecomposition)."""
     m = jac.shape[0]
-    gram = np.empty((m, m))
-    for a in range(m):
-        for b in range(a, m):
-            total = 0.0
-            for col in columns:
-                total += jac[a, col] * jac[b, col]
-            gram[a, b] = gram[b, a] = total
-        gram[a, a] += damping * damping
+    gram = _gram(jac, columns, np.ones(jac.shape[1]), damping)
     lower = np.zeros((m, m))
     for i in range(m):
         for j in range(i + 1):
