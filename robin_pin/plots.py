@@ -203,6 +203,15 @@ def developed_view_figure(
     return fig
 
 
+#: The parts of w drawn by :func:`terms_figure`: key of :func:`objective_history`, colour,
+#: legend.
+TERM_CURVES = (
+    ("w2", "#2a9d3a", "w2 (heights)"),
+    ("w_obstacles", OBSTACLE_EDGE, "w1 + w3 (obstacles)"),
+    ("w4", "#7a4fb3", "w4 (links' heights)"),
+)
+
+
 def objective_history(run: Run, controller: JogController) -> dict[str, np.ndarray]:
     """w and its parts along ``run`` for the controller's objective: ``w`` (eq. 30 plus w4),
     ``w2`` (heights, eq. 23), ``w_obstacles`` = sum of w1 and w3 (eq. 25, 27) and ``w4``
@@ -266,30 +275,9 @@ def terms_figure(
             if hist is None:
                 continue
             ax.plot(r.times, hist["w"], style, color="black", label=f"w, {name(r, suffix)}")
-            ax.plot(
-                r.times,
-                hist["w2"],
-                style,
-                color="#2a9d3a",
-                lw=1.0,
-                label=None if suffix else "w2 (heights)",
-            )
-            ax.plot(
-                r.times,
-                hist["w_obstacles"],
-                style,
-                color=OBSTACLE_EDGE,
-                lw=1.0,
-                label=None if suffix else "w1 + w3 (obstacles)",
-            )
-            ax.plot(
-                r.times,
-                hist["w4"],
-                style,
-                color="#7a4fb3",
-                lw=1.0,
-                label=None if suffix else "w4 (links' heights)",
-            )
+            for key, color, label in TERM_CURVES:
+                ax.plot(r.times, hist[key], style, color=color, lw=1.0,
+                        label=None if suffix else label)  # fmt: skip
         ax.set_ylabel("objective w(q)")
         ax.legend(fontsize=7, loc="best")
     axes[-1].set_xlabel("time [s]")
