@@ -129,9 +129,7 @@ def test_terms_figure_has_the_curves_of_both_runs(case):
     controller = scenario.controller(robot)
     history = plots.objective_history(run, controller)
     assert set(history) == {"w", "w2", "w_obstacles", "w4"}
-    np.testing.assert_allclose(
-        history["w"], history["w2"] + history["w_obstacles"] + history["w4"]
-    )
+    np.testing.assert_allclose(history["w"], history["w2"] + history["w_obstacles"] + history["w4"])
     figure = plots.terms_figure(run, history, compare=run, compare_history=history)
     clearance, height, objective = figure.axes
     assert len(clearance.lines) == 4 + 1 and len(objective.lines) == 8  # w, w2, w1 + w3, w4
