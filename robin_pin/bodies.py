@@ -110,20 +110,17 @@ def _group(link: str) -> int:
     return GROUPS.index("arm")
 
 
-def _rail(model: pin.Model, geometries: list[pin.GeometryObject]) -> Rail:
-    """The torus that encloses the rail ring's boxes (given in frame 0: dh_0 is fixed)."""
-    corners = []
+def _rail(geometries: list[pin.GeometryObject]) -> Rail:
+    """The torus that encloses the rail ring's boxes (dh_0 hangs on the universe joint, so
+    their placements are in frame 0)."""
+    corners, centres = [], []
+    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3)
     for g in geometries:
         if not isinstance(g.geometry, coal.Box):
             raise ParameterError(f"rail geometry {g.name!r} must be a box")
-        placement = pin.SE3(model.frames[g.parentFrame].placement) * g.placement
-        for signs in np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3):
-            corners.append(placement.act(signs * np.asarray(g.geometry.halfSide)))
-    corners = np.array(corners)
-    centres = np.array([
-        (pin.SE3(model.frames[g.parentFrame].placement) * g.placement).translation
-        for g in geometries
-    ])  # fmt: skip
+        corners += [g.placement.act(s * np.asarray(g.geometry.halfSide)) for s in signs]
+        centres.append(g.placement.translation)
+    corners, centres = np.array(corners), np.array(centres)
     radius = float(np.mean(np.hypot(centres[:, 0], centres[:, 1])))
     z = float(np.mean(centres[:, 2]))
     rho = np.hypot(corners[:, 0], corners[:, 1])
@@ -155,7 +152,7 @@ def robot_bodies(robot: pin.RobotWrapper) -> RobotBodies:
         a, b, radius = enclosing_capsule(g.geometry, in_link)
         index[k] = len(capsules)
         capsules.append(Capsule(frame.name, a, b, radius, _group(frame.name)))
-    rail = _rail(model, rail_geometries) if rail_geometries else None
+    rail = _rail(rail_geometries) if rail_geometries else None
     pairs, rail_pairs = set(), set()
     for pair in collision.collisionPairs:
         i, j = pair.first, pair.second

@@ -591,7 +591,7 @@ class JogController:
             not (type(xdot) is np.ndarray and xdot.dtype is _FLOAT and xdot.shape == self._x_shape)
             or not xdot.flags.carray
         ):
-            xdot = self._command(xdot, "xdot")
+            xdot = self.command(xdot, "xdot")
         if not (type(dt) is float and 0.0 < dt < math.inf):  # the common case, checked fast
             dt = real("dt", dt, positive=True)
         plan = self._plan if self._stack is None else self._plan_developed_view
@@ -600,7 +600,7 @@ class JogController:
             last = _NONE
         previous_qdot = last
         xdot, task_limited = self._limit_command(xdot, dt)
-        was_jogged = self._jogged.copy()
+        was_jogged = self._jogged.copy() if self._safety is not None else None
         q, states, x, error, jac, solution = plan(q, xdot, dt, target)
         safety = None
         if self._safety is not None:  # data holds the kinematics at q
@@ -698,10 +698,11 @@ class JogController:
         xdot = np.where(limited, np.clip(xdot, np.minimum(low, 0.0), np.maximum(high, 0.0)), xdot)
         return xdot, tuple(self.labels[i] for i in np.flatnonzero(limited))
 
-    def _command(self, values: object, name: str) -> np.ndarray:
-        """A command or target (dim,) as a kernel vector; for the default task (l, z, h,
-        alpha, tilt) the report's four coordinates are taken too, with tilt rate 0 (a
-        command: tilt held) or tilt 0 (a target: the probe flat)."""
+    def command(self, values: object, name: str = "xdot") -> np.ndarray:
+        """A command, target or state (dim,) of this controller as a float vector (a
+        ConfigurationError naming ``name`` otherwise); for the default task (l, z, h, alpha,
+        tilt) the report's four coordinates are taken too, with tilt rate 0 (a command:
+        tilt held) or tilt 0 (a target: the probe flat)."""
         if self._report_form and np.shape(values) == (self.dim - 1,):
             padded = np.zeros(self.dim)
             padded[:-1] = as_vector(values, self.dim - 1, name)
@@ -742,7 +743,7 @@ class JogController:
         same arithmetic, input checks included); the states are the kept array (dim,)."""
         tracking = target is not None
         target = (
-            check_vector(self._command(target, "target"), self.dim, "target").copy()
+            check_vector(self.command(target, "target"), self.dim, "target").copy()
             if tracking
             else _NONE
         )

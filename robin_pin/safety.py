@@ -216,6 +216,7 @@ class SafetyLayer:
         self._model, self._data = model, data
         self._live = placement_table(data)  # None: the placements are copied each step
         self._copy = np.zeros((self._frame_ids.size, 12))
+        self._copy_rows = np.arange(self._frame_ids.size)
         p = self._pairs
         total = p.kinds.size
         # what the compiled check reads (fixed), packed into few arrays (each argument of a
@@ -308,7 +309,7 @@ class SafetyLayer:
         for k, i in enumerate(self._frame_ids):
             m = self._data.oMf[int(i)]
             self._copy[k, :9], self._copy[k, 9:] = m.rotation.ravel(order="F"), m.translation
-        return self._copy, _ROWS[: self._frame_ids.size]
+        return self._copy, self._copy_rows
 
     def distances(self) -> np.ndarray:
         """Signed distances (pairs,) [m] of every pair (:attr:`pair_names`), all exact, at the
@@ -456,7 +457,6 @@ def _warm_up(n: int) -> None:
 
 #: Pair kinds: a body against a solid, or two bodies.
 _SOLID, _BODY = 0, 1
-_ROWS = np.arange(1024)
 
 
 @njit(cache=True)

@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from robin_pin.bodies import PROBE_LINK
 from robin_pin.description import default_parameters, load
-from robin_pin.developed_view import developed_view
+from robin_pin.developed_view import developed_view, wrap_l
 from robin_pin.exceptions import RobinError, ScenarioError, SingularityError
 from robin_pin.jog import JogController
 from robin_pin.safety_report import CONTACT_DEPTH
@@ -95,10 +95,8 @@ def _template(parameters: dict[str, object]) -> np.ndarray:
 def _residuals(controller, q, target, weights, margins):
     """Task residuals (5,) then the clearance hinges (pairs,) at q."""
     x = controller.task_coordinates(q)
-    period = 2.0 * math.pi * controller.radius
-    error = x[:5] - target
-    error[0] = (error[0] + 0.5 * period) % period - 0.5 * period
-    error[3] = (error[3] + math.pi) % (2.0 * math.pi) - math.pi
+    error = -controller.tasks[0].error(target, x)  # alpha wrapped
+    error[0] = wrap_l(error[0], controller.radius)  # l the short way round
     distances = controller.safety_layer.distances()  # the kinematics of task_coordinates
     return np.concatenate([weights * error, 10.0 * np.maximum(margins - distances, 0.0)])
 
@@ -173,12 +171,11 @@ def start_for(
     """The start configuration (n,) [rad] of a scenario: ``start`` given (checked), or
     ``"home"``: the SRDF's for the default robot, computed otherwise; every start checked
     in 3D (:func:`check_start`)."""
-    if isinstance(start, str):
-        home = controller.model.referenceConfigurations["home"].copy()
-        if controller.safety_layer is not None and not is_default_robot(parameters):
-            return computed_start(controller, parameters, source)
-        q = home
-    else:
+    if not isinstance(start, str):
         q = np.asarray(start, dtype=float)
+    elif controller.safety_layer is not None and not is_default_robot(parameters):
+        return computed_start(controller, parameters, source)
+    else:
+        q = controller.model.referenceConfigurations["home"].copy()
     check_start(controller, q, source)
     return q

@@ -704,7 +704,7 @@ def follow(
             sigma = math.sqrt(max(float(np.linalg.eigvalsh(gram)[0]), 0.0))
             damping2 = max_damping**2 * max(0.0, 1.0 - (sigma / threshold) ** 2)
             inverse = jac.T @ np.linalg.inv(gram + (damping2 + 1e-12) * np.eye(len(jac)))
-        planned = inverse @ _padded(controller, (ahead_x[1] - ahead_x[0]) / dt)
+        planned = inverse @ controller.command((ahead_x[1] - ahead_x[0]) / dt)
         ratio = float(np.max(np.abs(planned) / vmax))
         use = max(min_slowdown, min(g, joint_speed_share / ratio if ratio > 0 else 1.0))
         if room is not None:  # and their change at most the share of the acceleration limits
@@ -739,7 +739,9 @@ def follow(
     end_s, end_x = target_at(np.array([min(tau, duration)]))
     previous = rows[-1][3] if rows else None
     sigma = rows[-1][7] if rows else math.nan
-    achieved = controller.task_coordinates(q, previous=_padded(controller, previous))[:4]
+    if previous is not None:
+        previous = controller.command(previous, "previous")
+    achieved = controller.task_coordinates(q, previous=previous)[:4]
     rows.append(
         (q, np.zeros_like(q), end_x[0], achieved, float(end_s[0]), 1.0, 1.0, sigma, 0.0, False, g,
          final_safety_row(controller, q))
@@ -761,26 +763,8 @@ def follow(
         slowdown=cols[10],
         planned_duration=duration,
         wall_time=_time.perf_counter() - start,
-        **_safety_columns(rows),
+        **safety_columns([row[11] for row in rows]),
     )
-
-
-def _safety_columns(rows: list[tuple]) -> dict[str, Any]:
-    """The :class:`Tracking` fields of the rows' :func:`robin_pin.runs.safety_row`."""
-    columns = safety_columns([row[11] for row in rows])
-    return {
-        "clearance": columns["clearance"],
-        "safety_scale": columns["safety_scale"],
-        "safety_reason": columns["safety_reason"],
-    }
-
-
-def _padded(controller: JogController, x: np.ndarray | None) -> np.ndarray | None:
-    """Weld states [l, z, h, alpha] as the controller's states (tilt 0 appended for the
-    default five-coordinate task), for ``previous``."""
-    if x is None or len(x) == controller.dim:
-        return x
-    return np.append(x, np.zeros(controller.dim - len(x)))
 
 
 def _concat(first: Tracking, second: Tracking) -> Tracking:
