@@ -26,3 +26,8 @@ class SingularityError(RobinError, ArithmeticError):
 
 class ScenarioError(RobinError, ValueError):
     """A scenario file is missing, malformed or inconsistent."""
+
+
+class OutputError(RobinError, OSError):
+    """A result cannot be written: the path is not writable, a directory, a symlink, or
+    holds earlier results (pass ``force``)."""
