@@ -5,20 +5,18 @@ from robin_pin.developed_view import COORDINATES, REPORT_COORDINATES, developed_
 from robin_pin.exceptions import (
     ConfigurationError,
     FrameError,
+    OutputError,
     ParameterError,
     RobinError,
     ScenarioError,
     SingularityError,
 )
 from robin_pin.jog import JogController, JogStep, alternative_controller, conventional_controller
-from robin_pin.kernel_cache import drop_stale_kernels
 from robin_pin.objective import CircularObstacle, InletObstacle, Objective
 from robin_pin.safety import SafetySettings
 from robin_pin.safety_report import GroupClearance, SafetyReport
 from robin_pin.scenario import Scenario, load_scenario
 from robin_pin.scene import Box, Cylinder
-
-drop_stale_kernels()  # numba loads a cached kernel at its first call, not at import
 
 __all__ = [
     "COORDINATES",
@@ -35,6 +33,7 @@ __all__ = [
     "JogController",
     "JogStep",
     "Objective",
+    "OutputError",
     "ParameterError",
     "RobinError",
     "SafetyReport",

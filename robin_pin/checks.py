@@ -7,6 +7,8 @@ import math
 import numbers
 from typing import NamedTuple
 
+import numpy as np
+
 from robin_pin.exceptions import ParameterError
 
 
@@ -43,6 +45,21 @@ DURATION = Range(1e-3, 86400.0, "s")
 SPEED = Range(1e-5, 10.0, "m/s")
 #: Joint accelerations: 1e-3 to 1e6 rad/s^2.
 ACCELERATION = Range(1e-3, 1e6, "rad/s^2")
+#: Heights above the pipe, h* among them: 0 to 10 m.
+HEIGHT = Range(0.0, 10.0, "m")
+#: A margin of influence that is not 0 (0 switches a margin off): 0.1 mm to 1 m.
+MARGIN = Range(1e-4, 1.0, "m")
+#: Symmetric joint position limits: 1 mrad to 100 rad (the rail may wind round the pipe).
+JOINT_LIMIT = Range(1e-3, 100.0, "rad")
+#: Joint velocity limits: 1 mrad/s to 100 rad/s.
+JOINT_SPEED = Range(1e-3, 100.0, "rad/s")
+#: Relative weights (joint weights of the least-norm inverse): 1e-6 to 1e6.
+WEIGHT = Range(1e-6, 1e6, "")
+#: Damping thresholds on the smallest singular value [-] and the largest damping [-].
+THRESHOLD = Range(1e-9, 1.0, "")
+DAMPING = Range(0.0, 10.0, "")
+#: Relative tolerances, e.g. of the as-built pipe radius: 0 to 10 %.
+RELATIVE = Range(0.0, 0.1, "")
 
 
 def real(
@@ -67,3 +84,16 @@ def real(
     if within is not None and not within.lower <= value <= within.upper:
         raise ParameterError(f"{name} = {value!r} is outside its range {within}")
     return value
+
+
+def real_array(name: str, values: object, error: type[Exception] = ParameterError) -> np.ndarray:
+    """``values`` (a number, a sequence or an array of real numbers: no bools, strings, bytes,
+    complex, objects or records) as a float array of the same shape, or ``error`` naming
+    ``name``; non-finite entries are left to the caller."""
+    try:
+        raw = np.asarray(values)
+    except (TypeError, ValueError, OverflowError):
+        raise error(f"{name} must be real numbers, got {values!r}") from None
+    if raw.dtype.kind not in "fiu":
+        raise error(f"{name} must be real numbers (not {raw.dtype.name} values), got {values!r}")
+    return raw.astype(float, copy=False)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import functools
 import math
 import numbers
+import threading
 import xml.dom.minidom
 from importlib import resources
 from pathlib import Path
@@ -24,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 import xacro
 
-from robin_pin.checks import real
+from robin_pin.checks import JOINT_LIMIT, JOINT_SPEED, LENGTH, Range, real
 from robin_pin.exceptions import ParameterError
 
 VARIANTS: tuple[str, ...] = ("full", "conventional", "alternative")
@@ -41,6 +42,16 @@ LIMITS: tuple[str, ...] = (
 MAX_CELLS = 20
 #: Keyword parameters of :func:`load` besides ``variant`` (all but ``base`` are xacro args).
 PARAMETERS: tuple[str, ...] = ("pipe_radius", *LENGTHS, *LIMITS, "cells", "base")
+#: The accepted range of each numeric parameter (``docs/ranges.md``).
+RANGES: dict[str, Range] = {
+    "pipe_radius": LENGTH,
+    **dict.fromkeys(LENGTHS, LENGTH),
+    **dict.fromkeys(LIMITS[:3], JOINT_LIMIT),
+    **dict.fromkeys(LIMITS[3:], JOINT_SPEED),
+}
+#: xacro keeps the arguments of the file it expands in a module global: one expansion at a
+#: time, from any thread.
+_XACRO = threading.Lock()
 
 
 def description_dir() -> Path:
@@ -112,7 +123,7 @@ def _mappings(variant: str, params: dict[str, object]) -> tuple[tuple[str, str],
                 raise ParameterError(f"cells must be at most {MAX_CELLS}, got {value!r}")
             values["cells"] = int(value)
         else:
-            values[name] = real(name, value, positive=True)
+            values[name] = real(name, value, within=RANGES[name])
     if variant != "alternative" and values["L1"] <= values["pipe_radius"]:
         raise ParameterError(
             f"L1 = {values['L1']!r} m must exceed pipe_radius = {values['pipe_radius']!r} m "
@@ -135,10 +146,11 @@ def check_parameters(variant: str = "full", **params: object) -> None:
 @functools.lru_cache(maxsize=64)
 def _expand(kind: str, mappings: tuple[tuple[str, str], ...]) -> str:
     try:
-        doc = xacro.process_file(str(_xacro_path(kind)), mappings=dict(mappings))
+        with _XACRO:
+            doc = xacro.process_file(str(_xacro_path(kind)), mappings=dict(mappings))
+            return doc.toprettyxml(indent="  ")
     except xacro.XacroException as error:  # only reachable through the xacro checks themselves
         raise ParameterError(str(error)) from error
-    return doc.toprettyxml(indent="  ")
 
 
 def urdf_string(variant: str = "full", **params: object) -> str:

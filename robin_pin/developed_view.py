@@ -28,10 +28,10 @@ import math
 
 import numpy as np
 import pinocchio as pin
-from numba import njit
 
-from robin_pin.checks import real
-from robin_pin.exceptions import ParameterError, SingularityError
+from robin_pin.checks import LENGTH, real
+from robin_pin.exceptions import ConfigurationError, ParameterError, SingularityError
+from robin_pin.kernel_cache import kernel
 from robin_pin.kinematics import cross
 
 #: Index of each developed-view coordinate in F = [l, z, h, alpha, tilt].
@@ -43,8 +43,9 @@ SINGULAR_TOLERANCE = 1e-9
 
 
 def check_radius(radius: object) -> float:
-    """The pipe radius R [m] as a positive finite float, or a ParameterError."""
-    return real("pipe radius", radius, positive=True)
+    """The pipe radius R [m] as a float in :data:`robin_pin.checks.LENGTH`, or a
+    ParameterError."""
+    return real("pipe radius", radius, within=LENGTH)
 
 
 def _rho(origins: np.ndarray) -> np.ndarray:
@@ -217,7 +218,7 @@ def frame_terms(
 ON_AXIS, RADIAL_AXIS = 1, 2
 
 
-@njit(cache=True)
+@kernel
 def frame_kernel(x, y, oz, zx, zy, s, radius, heading, tilt, rows, f, m):  # pragma: no cover
     """Compiled core of :func:`frame_terms` for origin (x, y, oz) and z axis (zx, zy, s):
     writes F = (l, z, h, alpha, tilt) into ``f`` (5,) and, with ``rows``, M into ``m``
@@ -285,6 +286,8 @@ def developed_view(
     """
     if not isinstance(placement, pin.SE3):
         raise ParameterError(f"placement must be a pin.SE3, got {placement!r}")
+    if not np.isfinite(placement.homogeneous).all():
+        raise ConfigurationError(f"placement must be finite, got {placement.homogeneous.tolist()}")
     radius = check_radius(radius)
     f, _ = frame_terms(placement.translation, placement.rotation[:, 2], radius, rows=False)
     if previous_l is not None:

@@ -28,7 +28,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from robin_pin.kernel_cache import kernel
 
 PIPE, CYLINDER, BOX, TORUS = 0, 1, 2, 3
 #: Width of an obstacle table row.
@@ -39,7 +40,7 @@ _GOLDEN = 0.5 * (math.sqrt(5.0) - 1.0)
 SEARCH_ITERATIONS = 20
 
 
-@njit(cache=True)
+@kernel
 def solid_value(row, x, y, z):  # pragma: no cover - compiled
     """Signed distance [m] of the point (x, y, z) to the solid ``row``."""
     kind = int(row[0])
@@ -67,7 +68,7 @@ def solid_value(row, x, y, z):  # pragma: no cover - compiled
     return math.hypot(math.hypot(x, y) - row[1], z - row[2]) - row[3]
 
 
-@njit(cache=True)
+@kernel
 def solid_normal(row, x, y, z, out):  # pragma: no cover - compiled
     """Writes into ``out`` (3,) the unit gradient of :func:`solid_value` at (x, y, z)."""
     kind = int(row[0])
@@ -139,14 +140,14 @@ def solid_normal(row, x, y, z, out):  # pragma: no cover - compiled
         out[i] = row[4 + 3 * i] * g0 + row[5 + 3 * i] * g1 + row[6 + 3 * i] * g2
 
 
-@njit(cache=True)
+@kernel
 def _along(row, a, b, t):  # pragma: no cover - compiled
     return solid_value(
         row, a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * (b[2] - a[2])
     )
 
 
-@njit(cache=True)
+@kernel
 def _golden(row, a, b, lo, hi):  # pragma: no cover - compiled
     """The minimiser in [lo, hi] of the solid's distance along a-b (convex: golden section)."""
     x1 = hi - _GOLDEN * (hi - lo)
@@ -164,7 +165,7 @@ def _golden(row, a, b, lo, hi):  # pragma: no cover - compiled
     return 0.5 * (lo + hi)
 
 
-@njit(cache=True)
+@kernel
 def segment_parameters(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):  # pragma: no cover
     """The parameters (s, t) in [0, 1] of the closest points a + s (b - a) and c + t (d - c)
     of two segments (closed form, degenerate segments included)."""
@@ -194,7 +195,7 @@ def segment_parameters(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):  # pragm
     return s, t
 
 
-@njit(cache=True)
+@kernel
 def capsule_solid(row, a, b, radius, witness, normal):  # pragma: no cover - compiled
     """Signed distance [m] of the capsule a-b (3,), ``radius`` to the solid ``row``; writes
     the witness point on the segment and the unit normal into ``witness`` and ``normal``."""
@@ -233,7 +234,7 @@ def capsule_solid(row, a, b, radius, witness, normal):  # pragma: no cover - com
     return solid_value(row, witness[0], witness[1], witness[2]) - radius
 
 
-@njit(cache=True)
+@kernel
 def capsule_capsule(a1, b1, r1, a2, b2, r2, w1, w2, normal):  # pragma: no cover - compiled
     """Signed distance [m] of two capsules; writes the witness points on both segments and
     the unit normal from the second to the first into ``w1``, ``w2`` and ``normal``."""
@@ -255,7 +256,7 @@ def capsule_capsule(a1, b1, r1, a2, b2, r2, w1, w2, normal):  # pragma: no cover
     return gap - r1 - r2
 
 
-@njit(cache=True)
+@kernel
 def point_rate_row(joint_jacobians, support, point, n, out, sign):  # pragma: no cover
     """Adds ``sign`` n . v(point) per joint to ``out`` (nv,): v = v_j + omega_j x point
     for the columns of ``joint_jacobians`` (6, nv) (``data.J``) that ``support`` marks."""

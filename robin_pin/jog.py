@@ -31,10 +31,18 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 import pinocchio as pin
-from numba import njit
 
 from robin_pin.bodies import PROBE_LINK
-from robin_pin.checks import real
+from robin_pin.checks import (
+    DAMPING,
+    FEEDBACK,
+    GAIN,
+    PERIOD,
+    THRESHOLD,
+    WEIGHT,
+    Range,
+    real,
+)
 from robin_pin.developed_view import (
     COORDINATES,
     SINGULAR_TOLERANCE,
@@ -42,6 +50,7 @@ from robin_pin.developed_view import (
     point_coordinates,
 )
 from robin_pin.exceptions import ConfigurationError, ParameterError
+from robin_pin.kernel_cache import kernel
 from robin_pin.kinematics import (
     LWA,
     as_vector,
@@ -79,6 +88,8 @@ VELOCITY_HEADROOM = 0.999
 CORRECTOR_ITERATIONS = 3
 #: Tolerance [rad] on a configuration given slightly outside its joint limits.
 LIMIT_TOLERANCE = 1e-9
+#: Range of the bounds of ``task_limits`` (a task coordinate is a length or an angle).
+TASK_LIMIT = Range(-1e3, 1e3, "m or rad")
 #: Largest task command [m/s, rad/s] the solver is given: a larger one is scaled down to it,
 #: direction kept (it is far beyond every velocity limit anyway), so J^+ xdot cannot overflow.
 COMMAND_LIMIT = 1e6
@@ -94,7 +105,7 @@ def _joint_metric(model: pin.Model, joint_weights: Sequence[float] | None) -> np
         return metric
     if isinstance(joint_weights, str):
         raise ParameterError(f"joint_weights must be {model.nv} numbers, got {joint_weights!r}")
-    weights = np.array([real("joint_weights", w, positive=True) for w in joint_weights])
+    weights = np.array([real("joint_weights", w, within=WEIGHT) for w in joint_weights])
     if weights.shape != (model.nv,):
         raise ParameterError(f"joint_weights must have {model.nv} values, got {weights.size}")
     return 1.0 / weights
@@ -186,10 +197,10 @@ class JogStep(NamedTuple):
 
 
 class _Real:
-    """A float setting of the controller, checked whenever it is set (see :func:`real`)."""
+    """A float setting of the controller, checked against its range whenever it is set."""
 
-    def __init__(self, **bounds: bool) -> None:
-        self.bounds = bounds
+    def __init__(self, within: Range | None = None) -> None:
+        self.within = within
 
     def __set_name__(self, owner: type, name: str) -> None:
         self.name, self.slot = name, "_" + name
@@ -198,7 +209,7 @@ class _Real:
         return getattr(controller, self.slot)
 
     def __set__(self, controller: object, value: object) -> None:
-        setattr(controller, self.slot, real(self.name, value, **self.bounds))
+        setattr(controller, self.slot, real(self.name, value, within=self.within))
 
 
 class _Switch(_Real):
@@ -246,11 +257,11 @@ class JogController:
     """
 
     # the settings a user may change between steps, checked as in the constructor
-    null_space_gain = _Real(non_negative=True)
-    feedback_gain = _Real(non_negative=True)
-    damping_threshold = _Real(positive=True)
-    max_damping = _Real(non_negative=True)
-    joint_limit_gain = _Real(non_negative=True)
+    null_space_gain = _Real(GAIN)
+    feedback_gain = _Real(FEEDBACK)
+    damping_threshold = _Real(THRESHOLD)
+    max_damping = _Real(DAMPING)
+    joint_limit_gain = _Real(GAIN)
     optimize = _Switch()
     corrector = _Switch()
 
@@ -282,9 +293,21 @@ class JogController:
         link_heights: bool = True,
         task_limits: dict[str, tuple[float, float]] | None = None,
     ) -> None:
+        # the constructor's arguments, for copies and pickles (__reduce__)
+        self._arguments = {k: v for k, v in locals().items() if k not in ("self", "robot")}
         model = robot.model if isinstance(robot, pin.RobotWrapper) else robot
         if not isinstance(model, pin.Model):
             raise ParameterError(f"robot must be a pin.RobotWrapper or pin.Model, got {robot!r}")
+        built_for = getattr(robot, "pipe_radius", None)  # robin_pin.load records it
+        # the controller works on its own copy: later changes to the caller's model (frames,
+        # limits) do not reach it
+        model = pin.Model(model)
+        collision = getattr(robot, "collision_model", None)
+        collision = (
+            pin.GeometryModel(collision) if isinstance(collision, pin.GeometryModel) else None
+        )
+        self._owned = _Owned(model, collision, isinstance(robot, pin.RobotWrapper))
+        robot = self._owned.robot()
         if model.nq != model.nv:
             raise ParameterError(
                 f"the JOG integrates q + qdot dt and needs nq == nv; model {model.name!r} has "
@@ -293,7 +316,6 @@ class JogController:
         self.model = model
         self.data = model.createData()
         self.radius = check_radius(pipe_radius)
-        built_for = getattr(robot, "pipe_radius", None)  # robin_pin.load records it
         if built_for is not None and not math.isclose(built_for, self.radius, rel_tol=1e-12):
             raise ParameterError(
                 f"pipe_radius = {self.radius!r} m, but the robot was loaded for pipe_radius = "
@@ -342,8 +364,6 @@ class JogController:
         self.null_space_gain, self.feedback_gain = null_space_gain, feedback_gain
         self.damping_threshold, self.max_damping = damping_threshold, max_damping
         self.joint_limit_gain = joint_limit_gain
-        if guard is not None and not callable(getattr(guard, "check", None)):
-            raise ParameterError(f"guard must have a check(q, q_next) method, got {guard!r}")
         self.guard = guard
         self._task_limits = self._checked_limits(task_limits or {})
         joint_names = list(model.names)[1:]
@@ -423,6 +443,18 @@ class JogController:
         self.reset()
 
     @property
+    def guard(self) -> Guard | None:
+        """The :class:`Guard` that checks each planned step (None: no guard); checked when
+        set."""
+        return self._guard
+
+    @guard.setter
+    def guard(self, guard: Guard | None) -> None:
+        if guard is not None and not callable(getattr(guard, "check", None)):
+            raise ParameterError(f"guard must have a check(q, q_next) method, got {guard!r}")
+        self._guard = guard
+
+    @property
     def objective_function(self) -> Objective:
         """w(q) of eq. (30) with this controller's points and obstacles (fixed at
         construction: make a new controller for other obstacles)."""
@@ -452,6 +484,19 @@ class JogController:
     def velocity_limit(self) -> np.ndarray:
         """Joint velocity limits (n,) [rad/s], the model's (read-only)."""
         return self._joints[_VLIMIT]
+
+    # -- copies --------------------------------------------------------------------------
+    def __reduce__(self) -> tuple:
+        """Copies and pickles are built anew from the controller's own model and its current
+        settings, then given its state: they step exactly like the original."""
+        arguments = {
+            **self._arguments,
+            **{name: getattr(self, name) for name in _SETTINGS},
+            "guard": self.guard,
+        }
+        state = self._save()
+        in_kept = (self._reference is self._kept[0], self._jogged is self._kept[2])
+        return (_rebuild, (self._owned, arguments, state, in_kept))
 
     # -- state ---------------------------------------------------------------------------
     def reset(self) -> None:
@@ -582,7 +627,47 @@ class JogController:
         With ``target`` (the stacked task states, as :attr:`JogStep.x`; for developed-view
         tasks the coordinates x_d), every coordinate is fed back to it instead: path
         following, qdot = J^+ (xdot_d + K (x_d - x)) + N dw/dq.
+
+        ``dt`` must be in :data:`robin_pin.checks.PERIOD`. A step that raises (bad input, a
+        singular pose, a faulty guard) leaves the controller as it was before it.
         """
+        saved = self._save()
+        try:
+            result = self._step(q, xdot, dt, target)
+        except BaseException:
+            self._restore(saved)
+            raise
+        if not math.isfinite(result.qdot @ result.qdot + result.q @ result.q):
+            self._restore(saved)
+            raise ConfigurationError(
+                f"the step gave a non-finite joint command (q = {result.q.tolist()}, qdot = "
+                f"{result.qdot.tolist()}); nothing was changed"
+            )
+        return result
+
+    def _save(self) -> _Saved:
+        """What a step changes, to undo a step that raised (:meth:`_restore`)."""
+        return _Saved(
+            tuple(a.copy() for a in self._kept),
+            self._reference,
+            self._previous,
+            self._last_q,
+            self._last_qdot,
+            self._last_x,
+            self._jogged,
+            None if self._safety is None else self._safety.save(),
+        )
+
+    def _restore(self, saved: _Saved) -> None:
+        for array, values in zip(self._kept, saved.kept, strict=True):
+            array[:] = values
+        self._reference, self._previous = saved.reference, saved.previous
+        self._last_q, self._last_qdot, self._last_x = saved.last_q, saved.last_qdot, saved.last_x
+        self._jogged = saved.jogged
+        if saved.safety is not None:
+            self._safety.restore(saved.safety)
+
+    def _step(self, q, xdot, dt, target) -> JogStep:
         if not (type(q) is np.ndarray and q.dtype is _FLOAT and q.shape == self._q_shape) or (
             not q.flags.carray
         ):
@@ -592,8 +677,8 @@ class JogController:
             or not xdot.flags.carray
         ):
             xdot = self.command(xdot, "xdot")
-        if not (type(dt) is float and 0.0 < dt < math.inf):  # the common case, checked fast
-            dt = real("dt", dt, positive=True)
+        if not (type(dt) is float and PERIOD.lower <= dt <= PERIOD.upper):  # the common case
+            dt = real("dt", dt, within=PERIOD)
         plan = self._plan if self._stack is None else self._plan_developed_view
         last = self._last_qdot  # the velocity the robot has, when q continues the last step
         if last is None or not _continues(q, self._last_q, self._joints[_JUMP], dt):
@@ -676,7 +761,7 @@ class JogController:
                 )
             if not isinstance(pair, Sequence) or len(pair) != 2:
                 raise ParameterError(f"task_limits[{label!r}] must be (lower, upper), got {pair!r}")
-            lower, upper = (real(f"task_limits[{label!r}]", v) for v in pair)
+            lower, upper = (real(f"task_limits[{label!r}]", v, within=TASK_LIMIT) for v in pair)
             if lower >= upper:
                 raise ParameterError(
                     f"task_limits[{label!r}]: lower {lower!r} must be below upper {upper!r}"
@@ -885,6 +970,42 @@ class JogController:
         return q_next, (q_next - q) / dt if qdot is None else qdot
 
 
+#: The settings of a controller that may change after construction (the _Real properties).
+_SETTINGS = (
+    "null_space_gain", "feedback_gain", "damping_threshold", "max_damping", "joint_limit_gain",
+    "optimize", "corrector",
+)  # fmt: skip
+
+
+class _Owned(NamedTuple):
+    """The controller's own copy of the robot: its model, collision model (or None) and
+    whether it was given as a ``pin.RobotWrapper`` (a model and a geometry model pickle, a
+    wrapper does not)."""
+
+    model: pin.Model
+    collision: pin.GeometryModel | None
+    wrapper: bool
+
+    def robot(self) -> pin.RobotWrapper | pin.Model:
+        if not self.wrapper:
+            return self.model
+        return pin.RobotWrapper(self.model, self.collision, None)
+
+
+def _rebuild(owned: _Owned, arguments: dict, state: _Saved, in_kept: tuple[bool, bool]):
+    """A controller built from ``owned`` and ``arguments`` with the state of another
+    (:meth:`JogController.__reduce__`); ``in_kept``: whether its held reference and its
+    jogged mask were its kept arrays (the compiled path) rather than arrays of their own."""
+    controller = JogController(owned.robot(), **arguments)
+    kept = controller._kept
+    if in_kept[0]:
+        state = state._replace(reference=kept[0], previous=kept[1])
+    if in_kept[1]:
+        state = state._replace(jogged=kept[2])
+    controller._restore(state)
+    return controller
+
+
 def _overflow(xdot: np.ndarray, error: np.ndarray) -> None:
     """The error of a command xdot + K e that overflows."""
     raise ConfigurationError(
@@ -911,7 +1032,7 @@ _OVERFLOW, _POINT_ON_AXIS, _BAD_INPUT, _CLIPPED = 3, 4, 5, 6
 _LOWER, _UPPER, _VMAX, _VLIMIT, _MIDDLE, _HALF_RANGE2, _JUMP, _METRIC = range(8)
 
 
-@njit(cache=True)
+@kernel
 def _continues(q, last, jump, dt):  # pragma: no cover - compiled
     """``q`` is within ``jump`` dt (n,) of ``last`` in every joint."""
     for i in range(q.size):  # noqa: SIM110 - numba compiles the loop, not all(generator)
@@ -920,7 +1041,7 @@ def _continues(q, last, jump, dt):  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True)
+@kernel
 def _check_inputs(q, xdot, tolerance, last, joints, dt):  # pragma: no cover - compiled
     """Status (0, or _BAD_INPUT when q or xdot is not finite or q is farther than
     ``tolerance`` outside its limits), ``q`` clipped to the limits, and whether this is a
@@ -942,7 +1063,7 @@ def _check_inputs(q, xdot, tolerance, last, joints, dt):  # pragma: no cover - c
     return status, clipped, new_start
 
 
-@njit(cache=True)
+@kernel
 def _developed_view_step(
     q, xdot, dt, last, tracking, target, held, feedback_gain, gain, centring_gain, threshold,
     max_damping, reference, previous, jogged, joint_jacobians, support, table, rows, slots,
@@ -1023,7 +1144,7 @@ def _developed_view_step(
     return (0, state, error, q_next, *scalars)
 
 
-@njit(cache=True)
+@kernel
 def _developed_view_correction(
     states, q_next, q, jac, free, inverse, promised, dt, reach, table, rows, slots, kinds, radii,
     joints,
@@ -1046,7 +1167,7 @@ def _developed_view_correction(
     return 0, q_next, (q_next - q) / dt, again
 
 
-@njit(cache=True)
+@kernel
 def _origins_and_axes(table, rows):  # pragma: no cover - compiled
     """Origins and z axes (len(rows), 3) of the placements ``table[rows]`` (K, 12)."""
     origins, axes = np.empty((rows.size, 3)), np.empty((rows.size, 3))
@@ -1058,6 +1179,19 @@ def _origins_and_axes(table, rows):  # pragma: no cover - compiled
 
 
 _NO_JACOBIANS = np.zeros((0, 6, 0))
+
+
+class _Saved(NamedTuple):
+    """The state of a :class:`JogController` that a step changes (see ``_save``)."""
+
+    kept: tuple[np.ndarray, ...]
+    reference: object
+    previous: object
+    last_q: np.ndarray | None
+    last_qdot: np.ndarray | None
+    last_x: np.ndarray | None
+    jogged: np.ndarray
+    safety: tuple[np.ndarray, ...] | None
 
 
 class _Solution(NamedTuple):

@@ -11,22 +11,19 @@ from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
-from numba import njit
 
+from robin_pin.checks import real_array
 from robin_pin.exceptions import ConfigurationError, FrameError
+from robin_pin.kernel_cache import kernel
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def as_vector(values: object, size: int, name: str = "q") -> np.ndarray:
     """``values`` as a float array of shape ``(size,)`` (maybe not finite: see
-    :func:`check_vector`), or a ConfigurationError."""
-    if getattr(values, "dtype", None) is not None and values.dtype.kind == "c":
-        raise ConfigurationError(f"{name} must be real, got complex values {values!r}")
-    try:
-        array = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"{name} must be {size} real numbers, got {values!r}") from None
+    :func:`check_vector`), or a ConfigurationError (also for bool, string, complex or record
+    values: :func:`robin_pin.checks.real_array`)."""
+    array = real_array(name, values, ConfigurationError)
     if array.shape != (size,):
         raise ConfigurationError(f"{name} must have shape ({size},), got shape {array.shape}")
     return array
@@ -148,7 +145,7 @@ def support_mask(model: pin.Model, frame_ids: Sequence[int]) -> np.ndarray:
     return mask
 
 
-@njit(cache=True)
+@kernel
 def lwa_jacobians(joint_jacobians, support, origins):  # pragma: no cover - compiled
     """Frame Jacobians (F, 6, nv) (LOCAL_WORLD_ALIGNED: [v of the origin; omega] in frame 0)
     of frames with ``origins`` (F, 3) in frame 0 [m], from the columns (v; omega) of

@@ -31,11 +31,11 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
-from robin_pin.checks import real
+from robin_pin.checks import GAIN, HEIGHT, LENGTH, MARGIN, POSITION, real, real_array
 from robin_pin.developed_view import SINGULAR_TOLERANCE, check_radius, point_coordinates
 from robin_pin.exceptions import ConfigurationError, ParameterError
+from robin_pin.kernel_cache import kernel
 
 
 @dataclass(frozen=True)
@@ -54,11 +54,12 @@ class CircularObstacle:
     height: float = 0.5
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "l", real("obstacle l", self.l))
-        object.__setattr__(self, "z", real("obstacle z", self.z))
-        object.__setattr__(self, "radius", real("obstacle radius", self.radius, positive=True))
-        object.__setattr__(self, "weight", real("obstacle weight", self.weight, non_negative=True))
-        object.__setattr__(self, "height", real("obstacle height", self.height, positive=True))
+        for name, within in (
+            ("l", POSITION), ("z", POSITION), ("radius", LENGTH), ("weight", GAIN),
+            ("height", LENGTH),
+        ):  # fmt: skip
+            value = real(f"obstacle {name}", getattr(self, name), within=within)
+            object.__setattr__(self, name, value)
 
 
 @dataclass(frozen=True)
@@ -106,14 +107,16 @@ class ObjectiveTerms:
 
 def _weights(name: str, values: object, count: int) -> np.ndarray:
     try:
-        array = np.broadcast_to(np.asarray(values, dtype=float), (count,)).copy()
-    except (TypeError, ValueError):
+        array = np.broadcast_to(real_array(name, values), (count,)).copy()
+    except ValueError:
         raise ParameterError(
             f"{name} must be a number or {count} numbers (one per extremal point), got {values!r}"
         ) from None
-    bad = np.flatnonzero(~np.isfinite(array) | (array < 0))
+    bad = np.flatnonzero(~((array >= GAIN.lower) & (array <= GAIN.upper)))
     if bad.size:
-        raise ParameterError(f"{name}[{bad[0]}] = {float(array[bad[0]])!r} must be finite and >= 0")
+        raise ParameterError(
+            f"{name}[{bad[0]}] = {float(array[bad[0]])!r} is outside its range {GAIN}"
+        )
     return array
 
 
@@ -141,7 +144,10 @@ class Objective:
         if not isinstance(link_heights, bool | np.bool_):
             raise ParameterError(f"link_heights must be True or False, got {link_heights!r}")
         self.link_heights = bool(link_heights)
-        self.margin = margin = real("margin", margin, non_negative=True)
+        margin = real("margin", margin, non_negative=True)
+        if margin != 0.0:  # 0: the report's terms exactly
+            margin = real("margin", margin, within=MARGIN)
+        self.margin = margin
         if isinstance(obstacles, CircularObstacle | str) or not isinstance(obstacles, Iterable):
             raise ParameterError(
                 f"obstacles must be a sequence of CircularObstacle, got {obstacles!r}"
@@ -163,7 +169,7 @@ class Objective:
                     f"{math.pi * self.radius!r} m: the circle would cover the pipe ({obstacle!r})"
                 )
         self.obstacles = obstacles
-        self.h_star = real("h_star", h_star, non_negative=True)
+        self.h_star = real("h_star", h_star, within=HEIGHT)
         if isinstance(n_points, bool) or not isinstance(n_points, int) or n_points < 1:
             raise ParameterError(f"n_points must be >= 1, got {n_points!r}")
         self.height_weights = _weights("height_weights", height_weights, n_points)
@@ -245,7 +251,7 @@ class Objective:
 _NO_JACOBIAN = np.zeros((0, 3, 0))
 
 
-@njit(cache=True)
+@kernel
 def objective_kernel(
     origins, jac, radius, h_star, k2, obstacles, weight, report_form, link_scale
 ):  # pragma: no cover - compiled
@@ -351,7 +357,7 @@ def objective_kernel(
     return points, rho_min, w1, w2, w3, d2, grad, w4, link_heights
 
 
-@njit(cache=True)
+@kernel
 def _inlet_distance2(dl, dz, radius, period):  # pragma: no cover - compiled
     """s^2 = dz^2 + R^2 S(u), u = dl / R (dl wrapped), S = sin^2 u where cos u >= 0 and 1
     behind the branch, and grad(s^2) / 2 in (l, z)."""
@@ -364,7 +370,7 @@ def _inlet_distance2(dl, dz, radius, period):  # pragma: no cover - compiled
     return dz * dz + radius * radius * sn * sn, radius * sn * c, dz
 
 
-@njit(cache=True)
+@kernel
 def _inlet_segment_minimum(al, az, sl, sz, radius, period):  # pragma: no cover - compiled
     """k in [0, 1] minimising s^2 on the link (al, az) + k (sl, sz): s^2 is not convex
     along a link, so bracket on 33 samples and refine with safeguarded Newton steps."""

@@ -39,10 +39,9 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
-from numba import njit
 
 from robin_pin.bodies import ON_PIPE_LINKS, RobotBodies, robot_bodies
-from robin_pin.checks import real
+from robin_pin.checks import ACCELERATION, DISTANCE, DURATION, MARGIN, RELATIVE, SPEED, real
 from robin_pin.distances import (
     BOX,
     CYLINDER,
@@ -55,6 +54,7 @@ from robin_pin.distances import (
     solid_value,
 )
 from robin_pin.exceptions import ParameterError
+from robin_pin.kernel_cache import kernel
 from robin_pin.kinematics import placement_table, support_mask
 from robin_pin.objective import CircularObstacle
 from robin_pin.safety_report import CONTACT, GROUPS, GroupClearance, SafetyReport
@@ -72,6 +72,17 @@ RATE_TOLERANCE = 1e-9
 
 #: d_s of each body group against the pipe, the inlets and the scene [m] by default.
 DEFAULT_CLEARANCE = GroupClearance(arm=0.003, holder=0.003, probe=0.003, contact=0.0)
+
+
+#: The accepted range of each scalar setting of :class:`SafetySettings` (``docs/ranges.md``).
+_RANGES = {
+    "pipe_tolerance": RELATIVE,
+    "weld_cap": DISTANCE,
+    "self_clearance": DISTANCE,
+    "influence": MARGIN,
+    "approach_speed": SPEED,
+    "acceleration_time": DURATION,
+}
 
 
 @dataclass(frozen=True)
@@ -106,14 +117,19 @@ class SafetySettings:
                 f"{self.clearance!r}"
             )
         for name, value in zip(GroupClearance._fields, self.clearance, strict=True):
-            real(f"clearance.{name}", value, non_negative=True)
-        for name in ("pipe_tolerance", "weld_cap", "self_clearance"):
-            real(name, getattr(self, name), non_negative=True)
-        for name in ("influence", "approach_speed", "acceleration_time"):
-            real(name, getattr(self, name), positive=True)
+            real(f"clearance.{name}", value, within=DISTANCE)
+        for name, within in _RANGES.items():
+            real(name, getattr(self, name), within=within)
         if self.joint_acceleration is not None:
+            if isinstance(self.joint_acceleration, str | bytes) or not isinstance(
+                self.joint_acceleration, Sequence | np.ndarray
+            ):
+                raise ParameterError(
+                    f"joint_acceleration must be a sequence of numbers, got "
+                    f"{self.joint_acceleration!r}"
+                )
             values = tuple(
-                real("joint_acceleration", v, positive=True) for v in self.joint_acceleration
+                real("joint_acceleration", v, within=ACCELERATION) for v in self.joint_acceleration
             )
             object.__setattr__(self, "joint_acceleration", values)
 
@@ -255,6 +271,15 @@ class SafetyLayer:
             self._pair_state, self._support, self._settings, self._work, self._A, self._bound,
             self._active, self._state,
         )  # fmt: skip
+
+    def save(self) -> tuple[np.ndarray, ...]:
+        """A copy of what :meth:`constrain` carries from step to step (:meth:`restore`)."""
+        return self._pair_state.copy(), self._work.copy(), self._state.copy()
+
+    def restore(self, saved: tuple[np.ndarray, ...]) -> None:
+        """Go back to the state :meth:`save` returned."""
+        for array, values in zip((self._pair_state, self._work, self._state), saved, strict=True):
+            array[:] = values
 
     def _build_pairs(self) -> _Pairs:
         s = self.settings
@@ -459,7 +484,7 @@ def _warm_up(n: int) -> None:
 _SOLID, _BODY = 0, 1
 
 
-@njit(cache=True)
+@kernel
 def _excess(qdot, previous, acceleration, dt):  # pragma: no cover - compiled
     """max |qdot - previous| / (acceleration dt), 0 for an unknown ``previous`` ((0,))."""
     if previous.size == 0:
@@ -470,7 +495,7 @@ def _excess(qdot, previous, acceleration, dt):  # pragma: no cover - compiled
     return worst
 
 
-@njit(cache=True)
+@kernel
 def _null_projector(jac, free):  # pragma: no cover - compiled
     """The null-space projector N = F - J_f^T (J_f J_f^T)^+ J_f (n, n) of the task Jacobian
     ``jac`` (m, n) over the ``free`` joints (F = diag(free), J_f = J F): J N = 0, and N v
@@ -518,7 +543,7 @@ def _null_fix(qdot, N, A, bound, lam):
     return current
 
 
-@njit(cache=True)
+@kernel
 def _least_change(G, need, lam):  # pragma: no cover - compiled
     """The least-norm y (n,) with G y >= need (k,), by Hildreth's dual coordinate ascent on
     the multipliers ``lam`` (k,) >= 0 (updated in place: a warm start for a similar
@@ -588,7 +613,7 @@ def _resolve(qdot, jac, free, A, bound, q, limits, dt):
     return np.zeros_like(qdot), 0.0, binding
 
 
-@njit(cache=True)
+@kernel
 def _pair_distances(
     table, rows, bodies, solids, pairs, pair_state, far, work, moved
 ):  # fmt: skip  # pragma: no cover - compiled
@@ -666,7 +691,7 @@ def _pair_distances(
             )  # fmt: skip
 
 
-@njit(cache=True)
+@kernel
 def _rate_row(joint_jacobians, pair, support, witness, normal, row):  # pragma: no cover
     """Writes d(distance)/dq of one pair (kind, first, second, group) into ``row`` (n,): n .
     v of the witness point on the first body, minus that of the second for a body pair."""
@@ -676,14 +701,14 @@ def _rate_row(joint_jacobians, pair, support, witness, normal, row):  # pragma: 
         point_rate_row(joint_jacobians, support[pair[2]], witness[3:], normal, row, -1.0)
 
 
-@njit(cache=True)
+@kernel
 def _rate_rows(joint_jacobians, pairs, support, witness, normals, out):  # pragma: no cover
     """:func:`_rate_row` of every pair into ``out`` (pairs, n)."""
     for p in range(pairs.shape[0]):
         _rate_row(joint_jacobians, pairs[p], support, witness[p], normals[p], out[p])
 
 
-@njit(cache=True)
+@kernel
 def _check(
     q, qdot, previous_qdot, dt, table, rows, joint_jacobians, bodies, solids, pairs,
     pair_state, support, settings, work, A, bound, active, state,

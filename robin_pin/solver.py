@@ -9,13 +9,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from robin_pin.kernel_cache import kernel
 
 #: Gradient argument meaning "no null-space term".
 NO_GRADIENT = np.zeros(0)
 
 
-@njit(cache=True)
+@kernel
 def symmetric_eigen(matrix):  # pragma: no cover - compiled
     """Eigenvalues (m,) in ascending order and orthonormal eigenvectors (columns, (m, m)) of
     a small symmetric matrix, by cyclic Jacobi rotations: for the m x m Gram matrix of an
@@ -62,7 +63,7 @@ def symmetric_eigen(matrix):  # pragma: no cover - compiled
     return values[order], vectors
 
 
-@njit(cache=True)
+@kernel
 def _gram(jac, columns, metric, damping):  # pragma: no cover - compiled
     """J M J^T + lambda^2 I (m, m) over the joints ``columns``, M = diag(``metric``)."""
     m = jac.shape[0]
@@ -77,7 +78,7 @@ def _gram(jac, columns, metric, damping):  # pragma: no cover - compiled
     return gram
 
 
-@njit(cache=True)
+@kernel
 def damped_inverse(jac, columns, metric, threshold, max_damping):  # pragma: no cover
     """(J M J^T + lambda^2 I)^-1 (m, m) over the joints ``columns``, with M = diag(``metric``),
     its sigma_min and lambda = max_damping sqrt(1 - (sigma_min / threshold)^2) below the
@@ -101,7 +102,7 @@ def damped_inverse(jac, columns, metric, threshold, max_damping):  # pragma: no 
     return inverse, sigma_min, damping
 
 
-@njit(cache=True)
+@kernel
 def damped_solve(
     jac, free, fixed_qdot, command, gradient, vmax, threshold, max_damping, metric
 ):  # pragma: no cover - compiled
@@ -163,7 +164,7 @@ def damped_solve(
     return task, inverse, sigma_min, damping, scale, beta
 
 
-@njit(cache=True)
+@kernel
 def _unweighted(jac, columns, damping):  # pragma: no cover - compiled
     """(J J^T + lambda^2 I)^-1 (m, m) over the joints ``columns`` by a Cholesky
     factorisation (the matrix is symmetric positive definite unless J is singular and
@@ -200,7 +201,7 @@ def _unweighted(jac, columns, damping):  # pragma: no cover - compiled
     return out
 
 
-@njit(cache=True)
+@kernel
 def _times(matrix, vector):  # pragma: no cover - compiled
     """matrix (m, m) @ vector (m,) in a loop (BLAS costs more than it saves at m = 4)."""
     m = vector.size
@@ -211,7 +212,7 @@ def _times(matrix, vector):  # pragma: no cover - compiled
     return out
 
 
-@njit(cache=True)
+@kernel
 def _column_dot(jac, col, weights):  # pragma: no cover - compiled
     """jac[:, col] . weights."""
     total = 0.0
@@ -220,7 +221,7 @@ def _column_dot(jac, col, weights):  # pragma: no cover - compiled
     return total
 
 
-@njit(cache=True)
+@kernel
 def solve(
     q, jac, command, gradient, locked, lower, upper, vmax, dt, threshold, max_damping, metric
 ):  # pragma: no cover - compiled
@@ -269,7 +270,7 @@ def solve(
     return (*solved, reach, movable, any_limited)
 
 
-@njit(cache=True)
+@kernel
 def correction(
     q, q_next, jac, free, inverse, residual, lower, upper, vlimit, dt, reach, metric
 ):  # pragma: no cover - compiled

@@ -13,10 +13,10 @@ from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
-from numba import njit
 
 from robin_pin.developed_view import COORDINATES, check_radius, frame_kernel, frame_terms
 from robin_pin.exceptions import ParameterError, SingularityError
+from robin_pin.kernel_cache import kernel
 from robin_pin.kinematics import cross
 
 
@@ -136,7 +136,7 @@ def developed_view_arrays(
     return np.array(slots), np.array(kinds), np.array(radii, dtype=float)
 
 
-@njit(cache=True)
+@kernel
 def developed_view_error(reference, state, kinds):  # pragma: no cover - compiled
     """reference - state (dim,) of stacked developed-view coordinates, alpha (kind 3) wrapped
     to [-pi, pi], the others (tilt, kind 4, included) not (the compiled
@@ -149,7 +149,7 @@ def developed_view_error(reference, state, kinds):  # pragma: no cover - compile
     return e
 
 
-@njit(cache=True)
+@kernel
 def developed_view_stack(
     jacobians, origins, axes, slots, kinds, radii, previous, unwrap
 ):  # pragma: no cover - compiled

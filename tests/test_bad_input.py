@@ -139,7 +139,7 @@ def controller(full_robot):
 @pytest.mark.parametrize(
     ("q", "xdot", "dt", "error", "match"),
     [
-        (None, [0, 0, 0, 0], 0.004, robin_pin.ConfigurationError, "shape"),
+        (None, [0, 0, 0, 0], 0.004, robin_pin.ConfigurationError, "q must be real numbers"),
         (np.zeros((1, 13)), [0, 0, 0, 0], 0.004, robin_pin.ConfigurationError, "shape"),
         ("nan_q", [0, 0, 0, 0], 0.004, robin_pin.ConfigurationError, r"q\[2\]"),
         ("outside", [0, 0, 0, 0], 0.004, robin_pin.ConfigurationError, "outside its limits"),
@@ -447,3 +447,369 @@ def test_command_line_rejects(argv, message):
     )
     assert result.returncode != 0
     assert message in result.stderr
+
+
+# -- issue 12: settings in range, atomic steps, owned models, copies, threads, installs ----
+def _steps(controller, q, count, seed, scale=0.05):
+    """``count`` steps from ``q`` with seeded random commands; the last step's q."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        xdot = scale * rng.uniform(-1.0, 1.0, controller.dim)
+        step = controller.step(q, xdot, 0.01)
+        assert np.isfinite(step.q).all() and np.isfinite(step.qdot).all()
+        assert np.all(step.q >= controller.lower) and np.all(step.q <= controller.upper)
+        assert np.all(np.abs(step.qdot) <= controller.velocity_limit * (1.0 + 1e-9))
+        q = step.q
+    return q
+
+
+@pytest.mark.parametrize(
+    ("build", "match"),
+    [
+        (lambda r: robin_pin.JogController(r, R, h_star=1e308), r"h_star = 1e\+308 is outside"),
+        (
+            lambda r: robin_pin.JogController(
+                r, R, [robin_pin.CircularObstacle(0.3, 0.3, 0.05)], margin=1e154
+            ),
+            r"margin = 1e\+154 is outside",
+        ),
+        (lambda r: robin_pin.JogController(r, R, margin=1e-18), r"margin = 1e-18 is outside"),
+        (lambda r: robin_pin.JogController(r, R, joint_limit_gain=1e308), "joint_limit_gain"),
+        (lambda r: robin_pin.JogController(r, R, feedback_gain=1e300), "feedback_gain"),
+        (lambda r: robin_pin.JogController(r, R, height_weights=1e300), "height_weights"),
+        (lambda r: robin_pin.JogController(r, 1e154), "pipe radius"),
+    ],
+)
+def test_settings_outside_their_range_are_refused(full_robot, build, match):
+    with pytest.raises(robin_pin.ParameterError, match=match):
+        build(full_robot)
+
+
+def test_load_refuses_lengths_outside_their_range():
+    with pytest.raises(
+        robin_pin.ParameterError, match=r"L3 = 1e\+154 is outside .*\[0.001, 10\] m"
+    ):
+        robin_pin.load(L3=1e154)
+    with pytest.raises(robin_pin.ParameterError, match="L3 = 1e-05 is outside"):
+        robin_pin.load(L3=1e-5)
+
+
+def test_other_controllers_refuse_a_huge_joint_limit_gain(mounted_alternative):
+    conventional = robin_pin.load("conventional")
+    with pytest.raises(robin_pin.ParameterError, match=r"joint_limit_gain = 1e\+308"):
+        robin_pin.conventional_controller(conventional, R, joint_limit_gain=1e308)
+    with pytest.raises(robin_pin.ParameterError, match=r"joint_limit_gain = 1e\+308"):
+        robin_pin.alternative_controller(mounted_alternative, joint_limit_gain=1e308)
+    ctrl = robin_pin.conventional_controller(conventional, R)
+    with pytest.raises(robin_pin.ParameterError, match="joint_limit_gain"):
+        ctrl.joint_limit_gain = 1e308  # a setting changed later is checked the same way
+
+
+#: (setting, the controller keyword or SafetySettings field) swept by the magnitude fuzz
+FUZZED = (
+    "h_star", "margin", "height_weights", "obstacle_weights", "null_space_gain",
+    "feedback_gain", "damping_threshold", "max_damping", "joint_limit_gain",
+    "safety.influence", "safety.approach_speed", "safety.acceleration_time",
+    "safety.self_clearance", "safety.pipe_tolerance", "safety.weld_cap",
+)  # fmt: skip
+
+
+def test_settings_of_any_magnitude_are_refused_or_step_finitely(full_robot):
+    """Seeded magnitudes 10^k (k in -330 .. 330, both signs, 0, the float extremes) of every
+    setting: a ParameterError naming the setting, or a controller whose steps stay finite,
+    within the position and velocity limits."""
+    rng = np.random.default_rng(1212)
+    extremes = [0.0, 5e-324, 1.7976931348623157e308, -1.0]
+    obstacles = [robin_pin.CircularObstacle(0.35, 0.35, 0.05)]
+    accepted = 0
+    for case in range(90):
+        name = FUZZED[case % len(FUZZED)]
+        if case < len(extremes) * len(FUZZED) and case % 5 == 0:
+            value = extremes[case // 5 % len(extremes)]
+        else:
+            value = float(rng.choice([-1.0, 1.0]) * 10.0 ** rng.integers(-330, 309))
+        if name.startswith("safety."):
+            field = name.removeprefix("safety.")
+            try:
+                settings = robin_pin.SafetySettings(**{field: value})
+            except robin_pin.ParameterError as error:
+                assert field in str(error)
+                continue
+            kwargs = {"safety": settings}
+        else:
+            kwargs = {name: value}
+        try:
+            ctrl = robin_pin.JogController(full_robot, R, obstacles, **kwargs)
+        except robin_pin.ParameterError as error:
+            assert name in str(error), (name, value, error)
+            continue
+        accepted += 1
+        _steps(ctrl, full_robot.q0.copy(), 3, case)
+    assert accepted >= 10  # the sweep reaches the accepted ranges as well
+
+
+@pytest.mark.parametrize("dt", [1e-15, 1e-14, 2.0, 1e300])
+def test_step_refuses_a_period_outside_its_range(controller, full_robot, dt):
+    with pytest.raises(robin_pin.ParameterError, match=r"dt = .* outside its range"):
+        controller.step(full_robot.q0, np.zeros(4), dt)
+
+
+def test_the_shortest_period_keeps_the_velocity_limits(full_robot):
+    ctrl = robin_pin.JogController(full_robot, R)
+    q = full_robot.q0.copy()
+    for _ in range(20):
+        step = ctrl.step(q, np.array([0.3, -0.2, 0.1, 0.5, 0.0]), 1e-5)
+        assert np.all(np.abs(step.qdot) <= ctrl.velocity_limit * (1.0 + 1e-9))
+        q = step.q
+
+
+@pytest.mark.parametrize(
+    "value",
+    [
+        np.ones(13, dtype=bool),
+        np.array(["0.1"] * 13),
+        [b"0"] * 13,
+        np.zeros(13, dtype=[("a", float)]),
+        [True] * 13,
+        ["0.0"] * 13,
+        [None] * 13,
+    ],
+    ids=["bool", "str", "bytes", "record", "bool-list", "str-list", "none-list"],
+)
+def test_step_refuses_values_that_are_not_real_numbers(controller, full_robot, value):
+    with pytest.raises(robin_pin.ConfigurationError, match="q must be real numbers"):
+        controller.step(value, np.zeros(4), 0.01)
+    xdot = value[:5]
+    with pytest.raises(robin_pin.ConfigurationError, match="xdot must be real numbers"):
+        controller.step(full_robot.q0, xdot, 0.01)
+    with pytest.raises(robin_pin.ConfigurationError, match="target must be real numbers"):
+        controller.step(full_robot.q0, np.zeros(5), 0.01, target=xdot)
+
+
+@pytest.mark.parametrize("weights", [np.ones(5, dtype=bool), "abcde", [b"1"] * 5, [True] * 5])
+def test_controller_refuses_weights_that_are_not_real_numbers(full_robot, weights):
+    with pytest.raises(robin_pin.ParameterError, match="height_weights"):
+        robin_pin.JogController(full_robot, R, height_weights=weights)
+
+
+def test_developed_view_refuses_a_nan_placement():
+    placement = pin.SE3(np.eye(3), np.array([0.3, math.nan, 0.1]))
+    with pytest.raises(robin_pin.ConfigurationError, match="placement must be finite"):
+        robin_pin.developed_view(placement, R)
+
+
+def test_a_guard_that_is_not_one_is_refused_when_set(controller):
+    with pytest.raises(robin_pin.ParameterError, match="guard must have a check"):
+        controller.guard = object()
+    assert controller.guard is None
+
+
+class _Faulty:
+    """A guard that raises on its ``fail``-th call, or returns ``report`` then."""
+
+    def __init__(self, fail, report=None):
+        self.calls, self.fail, self.report = 0, fail, report
+
+    def check(self, q, q_next):
+        from robin_pin.jog import GuardReport
+
+        self.calls += 1
+        if self.calls == self.fail:
+            if self.report is None:
+                raise RuntimeError("guard fault")
+            return self.report
+        return GuardReport(1.0, "", math.inf, math.inf)
+
+
+@pytest.mark.parametrize("report", [None, "bad", "nan"])
+def test_a_step_that_raises_changes_no_state(full_robot, report):
+    """A faulty guard (raising, or a bad report) at step 6: the controller then steps as
+    its twin that never had that step (the held reference did not move)."""
+    from robin_pin.jog import GuardReport
+
+    bad = {None: None, "bad": object(), "nan": GuardReport(math.nan, "", 0.0, 0.0)}[report]
+    faulty = robin_pin.JogController(full_robot, R, guard=_Faulty(6, bad))
+    twin = robin_pin.JogController(full_robot, R, guard=_Faulty(0))
+    rng = np.random.default_rng(6)
+    q = full_robot.q0.copy()
+    commands = [0.05 * rng.uniform(-1, 1, 5) * (rng.random(5) < 0.5) for _ in range(30)]
+    for k, xdot in enumerate(commands):
+        if k == 5:
+            with pytest.raises((RuntimeError, robin_pin.ParameterError)):
+                faulty.step(q, xdot, 0.01)
+            continue
+        a, b = faulty.step(q, xdot, 0.01), twin.step(q, xdot, 0.01)
+        np.testing.assert_array_equal(a.q, b.q)
+        np.testing.assert_array_equal(a.x, b.x)
+        q = a.q
+
+
+def test_a_raising_step_with_a_new_start_does_not_reset(full_robot):
+    """q 0.5e-9 past a limit (clipped, a new start) with an overflowing target raises, and
+    the controller is not reset: its next steps equal a twin's."""
+    faulty, twin = (robin_pin.JogController(full_robot, R) for _ in range(2))
+    q = full_robot.q0.copy()
+    xdot = np.array([0.02, 0.01, 0.0, 0.0, 0.0])
+    for ctrl in (faulty, twin):
+        ctrl.step(q, xdot, 0.01)
+    far = q.copy()
+    far[1] = faulty.upper[1] + 0.5e-9
+    with pytest.raises(robin_pin.ConfigurationError, match="overflows"):
+        faulty.step(far, xdot, 0.01, target=np.full(5, 1e308))
+    for _ in range(5):
+        a, b = faulty.step(q, xdot, 0.01), twin.step(q, xdot, 0.01)
+        np.testing.assert_array_equal(a.q, b.q)
+        q = a.q
+
+
+def test_a_non_finite_step_is_refused_and_changes_no_state(full_robot, monkeypatch):
+    ctrl = robin_pin.JogController(full_robot, R)
+    q = ctrl.step(full_robot.q0, np.array([0.02, 0, 0, 0, 0]), 0.01).q
+    saved = ctrl._save()
+    real_step = ctrl._step
+
+    def poisoned(*args):
+        step = real_step(*args)
+        return step._replace(qdot=step.qdot * math.nan)
+
+    monkeypatch.setattr(ctrl, "_step", poisoned)
+    with pytest.raises(robin_pin.ConfigurationError, match="non-finite joint command"):
+        ctrl.step(q, np.array([0.02, 0, 0, 0, 0]), 0.01)
+    np.testing.assert_array_equal(ctrl._last_q, saved.last_q)
+    for kept, before in zip(ctrl._kept, saved.kept, strict=True):
+        np.testing.assert_array_equal(kept, before)
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_copies_step_like_the_original(full_robot, mounted_alternative, how):
+    import copy
+    import pickle
+
+    duplicate = copy.deepcopy if how == "deepcopy" else lambda c: pickle.loads(pickle.dumps(c))
+    obstacles = [robin_pin.CircularObstacle(0.2, 0.4, 0.05)]
+    for original in (
+        robin_pin.JogController(full_robot, R, obstacles, joint_limit_gain=0.1),
+        robin_pin.alternative_controller(mounted_alternative),
+    ):
+        q = _steps(original, original._owned.model.referenceConfigurations["home"], 15, 1)
+        original.feedback_gain = 4.0  # a setting changed after construction is copied too
+        twin = duplicate(original)
+        assert twin.feedback_gain == 4.0
+        qa = qb = q
+        rng = np.random.default_rng(2)
+        for _ in range(60):
+            xdot = 0.05 * rng.uniform(-1, 1, original.dim)
+            a, b = original.step(qa, xdot, 0.01), twin.step(qb, xdot, 0.01)
+            np.testing.assert_allclose(b.q, a.q, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-12)
+            qa, qb = a.q, b.q
+        assert np.ptp(np.array([qa, q]), axis=0).max() > 1e-3  # they moved
+
+
+def test_later_changes_to_the_callers_model_do_not_reach_the_controller():
+    robot, fresh = robin_pin.load(), robin_pin.load()
+    ctrl, reference = robin_pin.JogController(robot, R), robin_pin.JogController(fresh, R)
+    upper = ctrl.upper.copy()
+    for k in range(20):  # frames added and limits narrowed after construction
+        robot.model.addFrame(
+            pin.Frame(f"extra_{k}", 1, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME)
+        )
+    robot.model.upperPositionLimit[:] = robot.q0 + 1e-3
+    robot.model.velocityLimit[:] = 1e-6
+    np.testing.assert_array_equal(ctrl.upper, upper)  # limits taken at construction
+    qa = qb = robot.q0.copy()
+    for _ in range(40):
+        xdot = np.array([0.05, 0.03, 0.0, 0.2, 0.0])
+        a, b = ctrl.step(qa, xdot, 0.01), reference.step(qb, xdot, 0.01)
+        np.testing.assert_array_equal(a.q, b.q)
+        qa, qb = a.q, b.q
+
+
+def test_load_and_urdf_string_are_safe_from_threads():
+    """Concurrent expansions with different parameters give what serial ones give (the
+    caches are cleared first so that xacro really runs in every thread)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from robin_pin import description
+
+    rng = np.random.default_rng(12)
+    cases = [{"L3": float(v), "cells": int(c)} for v, c in zip(
+        rng.uniform(0.1, 0.3, 24), rng.integers(1, 5, 24), strict=True
+    )]  # fmt: skip
+    description._expand.cache_clear()
+    description._build.cache_clear()
+    with ThreadPoolExecutor(12) as pool:
+        urdfs = list(pool.map(lambda kw: robin_pin.urdf_string(**kw), cases))
+        robots = list(pool.map(lambda kw: robin_pin.load(**kw), cases))
+    description._expand.cache_clear()
+    for kwargs, urdf, robot in zip(cases, urdfs, robots, strict=True):
+        serial = robin_pin.urdf_string(**kwargs)
+        assert urdf == serial
+        assert robot.model.nq == 7 + 2 * kwargs["cells"]
+        assert f'value="{kwargs["L3"]!r}"' in serial or repr(kwargs["L3"]) in serial
+
+
+def _package_copy(root: Path) -> Path:
+    """A copy of the installed package and its description at ``root`` (no caches)."""
+    import shutil
+
+    site = root / "site"
+    source = Path(robin_pin.__file__).parent
+    shutil.copytree(source, site / "robin_pin", ignore=shutil.ignore_patterns("__pycache__"))
+    description = Path(str(robin_pin.description.description_dir()))
+    shutil.copytree(
+        description, site / "robin_description", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    return site
+
+
+CHECK = (
+    "import numpy as np, robin_pin; r = robin_pin.load(); c = robin_pin.JogController(r, 0.203);"
+    "print(np.isfinite(c.step(r.q0, np.zeros(5), 0.01).q).all())"
+)
+
+
+def test_import_deletes_nothing_and_writes_only_caches(tmp_path):
+    site = _package_copy(tmp_path)
+    cache = site / "robin_pin" / "__pycache__"
+    cache.mkdir()
+    planted = cache / "jog._step-1.py311.nbi"  # what drop_stale_kernels used to delete
+    planted.write_bytes(b"\0")
+    before = {p: p.stat().st_mtime_ns for p in site.rglob("*") if "__pycache__" not in p.parts}
+    env = {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(site), "HOME": str(tmp_path)}
+    result = subprocess.run(
+        [sys.executable, "-c", "import robin_pin"], env=env, capture_output=True, text=True
+    )
+    assert result.returncode == 0, result.stderr
+    assert planted.exists()
+    after = {p: p.stat().st_mtime_ns for p in site.rglob("*") if "__pycache__" not in p.parts}
+    assert after == before
+
+
+def test_a_read_only_install_without_a_writable_home_works(tmp_path):
+    """The package and HOME on read-only bind mounts (a user namespace: no real root
+    needed), no NUMBA_CACHE_DIR: import, load and a step work (kernels compiled uncached)."""
+    import shutil
+
+    if shutil.which("unshare") is None:
+        pytest.skip("needs util-linux unshare")
+    site, home = _package_copy(tmp_path), tmp_path / "home"
+    home.mkdir()
+    mounts = " ".join(
+        f"mount --bind {d} {d} && mount -o remount,bind,ro {d} &&" for d in (site, home)
+    )
+    probe = subprocess.run(
+        ["unshare", "--user", "--map-root-user", "--mount", "true"], capture_output=True
+    )
+    if probe.returncode != 0:
+        pytest.skip("user namespaces are not available here")
+    env = {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(site), "HOME": str(home)}
+    command = (
+        f"{mounts} touch {site}/x 2>/dev/null && echo writable || {sys.executable} -c '{CHECK}'"
+    )
+    result = subprocess.run(
+        ["unshare", "--user", "--map-root-user", "--mount", "sh", "-c", command],
+        env=env, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.split() == ["True"], result.stdout

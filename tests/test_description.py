@@ -162,8 +162,8 @@ def test_repeated_loads_are_independent_copies():
     [
         ({"variant": "snake"}, "unknown variant 'snake'.*full, conventional, alternative"),
         ({"L8": 0.1}, "unknown parameter.*'L8'.*valid"),
-        ({"L3": -0.1}, "L3 must be finite and > 0, got -0.1"),
-        ({"L3": 0.0}, "L3 must be finite and > 0, got 0.0"),
+        ({"L3": -0.1}, r"L3 = -0.1 is outside its range \[0.001, 10\] m"),
+        ({"L3": 0.0}, r"L3 = 0.0 is outside its range \[0.001, 10\] m"),
         ({"L4": float("nan")}, "L4 must be finite.*nan"),
         ({"pipe_radius": float("inf")}, "pipe_radius must be finite.*inf"),
         ({"L2": "0.1"}, "L2 must be a real number, got '0.1'"),
@@ -214,4 +214,4 @@ def test_cli_rejects_bad_values():
         [sys.executable, "-m", "robin_pin", "urdf", "--L3", "-1"], capture_output=True, text=True
     )
     assert result.returncode == 2
-    assert "L3 must be finite and > 0, got -1.0" in result.stderr
+    assert "L3 = -1.0 is outside its range" in result.stderr

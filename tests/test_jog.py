@@ -249,9 +249,13 @@ def test_seed_scenario_keeps_every_point_and_link_out_of_the_obstacles():
         (
             lambda c, q: c.step(q, np.zeros(4), 0.0),
             robin_pin.ParameterError,
-            "dt must be finite and > 0, got 0.0",
+            r"dt = 0.0 is outside its range \[1e-05, 1\] s",
         ),
-        (lambda c, q: c.step(q, np.zeros(4), -1e-3), robin_pin.ParameterError, "dt must be"),
+        (
+            lambda c, q: c.step(q, np.zeros(4), -1e-3),
+            robin_pin.ParameterError,
+            "dt = -0.001 is outside",
+        ),
         (
             lambda c, q: c.step(q + np.eye(13)[3] * 10, np.zeros(4), DT),
             robin_pin.ConfigurationError,
@@ -266,7 +270,7 @@ def test_bad_step_input_is_named(full_robot, call, error, match):
 
 
 def test_bad_controller_arguments_are_named(full_robot):
-    with pytest.raises(robin_pin.ParameterError, match="pipe radius must be finite and > 0"):
+    with pytest.raises(robin_pin.ParameterError, match=r"pipe radius = .* is outside its range"):
         JogController(full_robot, -0.2)
     with pytest.raises(robin_pin.FrameError, match="no frame 'probe'"):
         JogController(full_robot, RADIUS, frame="probe")

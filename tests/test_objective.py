@@ -131,8 +131,8 @@ def test_distances_wrap_round_the_pipe():
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"radius": -0.05}, "obstacle radius must be finite and > 0, got -0.05"),
-        ({"weight": -1.0}, "obstacle weight must be finite and >= 0, got -1.0"),
+        ({"radius": -0.05}, "obstacle radius = -0.05 is outside its range"),
+        ({"weight": -1.0}, "obstacle weight = -1.0 is outside its range"),
         ({"l": float("nan")}, "obstacle l must be finite, got nan"),
         ({"z": "0"}, "obstacle z must be a real number"),
     ],
