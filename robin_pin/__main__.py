@@ -1,10 +1,12 @@
-"""Command line: ``python -m robin_pin urdf [--variant V] [--L1 0.3 ...]`` prints the URDF."""
+"""Command line: ``python -m robin_pin urdf [--variant V] [--L1 0.3 ...]`` prints the URDF;
+``srdf`` the SRDF; ``ranges`` the accepted ranges of the settings (``docs/ranges.md``)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
+from robin_pin.checks import ranges_table
 from robin_pin.description import LENGTHS, LIMITS, VARIANTS, srdf_string, urdf_string
 from robin_pin.exceptions import RobinError
 
@@ -18,7 +20,11 @@ def main(argv: list[str] | None = None) -> int:
         sub.add_argument("--cells", type=int, help="number of 2-DoF snake cells (default 3)")
         for param in ("pipe_radius", *LENGTHS, *LIMITS):
             sub.add_argument(f"--{param}", type=float, metavar="VALUE")
+    commands.add_parser("ranges", help="print the accepted ranges of the settings (Markdown)")
     args = parser.parse_args(argv)
+    if args.command == "ranges":
+        print(ranges_table())
+        return 0
     params = {
         key: value
         for key, value in vars(args).items()
@@ -33,4 +39,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except BrokenPipeError:  # e.g. piped into head: the reader left, nothing to report
+        sys.stdout = None
+        sys.exit(0)

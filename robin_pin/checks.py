@@ -97,3 +97,12 @@ def real_array(name: str, values: object, error: type[Exception] = ParameterErro
     if raw.dtype.kind not in "fiu":
         raise error(f"{name} must be real numbers (not {raw.dtype.name} values), got {values!r}")
     return raw.astype(float, copy=False)
+
+
+def ranges_table() -> str:
+    """The named ranges of this module as a Markdown table (``docs/ranges.md`` quotes it)."""
+    rows = ["| range | lower | upper | unit |", "|---|---|---|---|"]
+    for name, value in globals().items():
+        if isinstance(value, Range):
+            rows.append(f"| `{name}` | {value.lower:g} | {value.upper:g} | {value.unit} |")
+    return "\n".join(rows)

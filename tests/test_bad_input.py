@@ -813,3 +813,56 @@ def test_a_read_only_install_without_a_writable_home_works(tmp_path):
     )  # fmt: skip
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.split() == ["True"], result.stdout
+
+
+@pytest.mark.parametrize("end", ["upper", "lower"])
+def test_every_setting_at_an_end_of_its_range_steps_finitely(full_robot, end):
+    """All the controller's and the safety layer's settings at once at the top (or the
+    bottom) of their documented ranges, at the shortest and longest periods and commands
+    from 1e-3 to 1e3: every step finite, within the limits."""
+    from robin_pin import checks
+
+    top = end == "upper"
+    pick = (lambda r: r.upper) if top else (lambda r: r.lower)
+    kwargs = {
+        "h_star": pick(checks.HEIGHT),
+        "margin": pick(checks.MARGIN),
+        "height_weights": pick(checks.GAIN),
+        "obstacle_weights": pick(checks.GAIN),
+        "null_space_gain": pick(checks.GAIN),
+        "feedback_gain": pick(checks.FEEDBACK),
+        "damping_threshold": pick(checks.THRESHOLD),
+        "max_damping": pick(checks.DAMPING),
+        "joint_limit_gain": pick(checks.GAIN),
+        "joint_weights": [pick(checks.WEIGHT)] * 13,
+        "safety": robin_pin.SafetySettings(
+            influence=pick(checks.MARGIN),
+            approach_speed=pick(checks.SPEED),
+            acceleration_time=pick(checks.DURATION),
+            self_clearance=pick(checks.DISTANCE) if not top else 0.05,  # 1 m: always inside
+            pipe_tolerance=pick(checks.RELATIVE),
+            weld_cap=pick(checks.DISTANCE) if not top else 0.05,
+        ),
+    }
+    obstacles = [robin_pin.CircularObstacle(0.35, 0.35, 0.05, weight=pick(checks.GAIN))]
+    ctrl = robin_pin.JogController(full_robot, R, obstacles, **kwargs)
+    rng = np.random.default_rng(3 if top else 4)
+    q = full_robot.q0.copy()
+    for dt in (checks.PERIOD.lower, 0.01, checks.PERIOD.upper):
+        for _ in range(15):
+            xdot = rng.uniform(-1.0, 1.0, 5) * 10.0 ** rng.uniform(-3.0, 3.0)
+            step = ctrl.step(q, xdot, dt)
+            assert np.isfinite(step.q).all() and np.isfinite(step.qdot).all()
+            assert np.all(step.q >= ctrl.lower) and np.all(step.q <= ctrl.upper)
+            q = step.q
+
+
+def test_the_documented_ranges_are_the_checked_ones():
+    from robin_pin.checks import ranges_table
+
+    docs = (Path(__file__).parents[1] / "docs" / "ranges.md").read_text()
+    assert ranges_table() in docs
+    result = subprocess.run(
+        [sys.executable, "-m", "robin_pin", "ranges"], capture_output=True, text=True, check=True
+    )
+    assert result.stdout.strip() == ranges_table()
