@@ -254,6 +254,15 @@ class JogController:
     step says so (:attr:`robin_pin.safety_report.SafetyReport.task_limited`). The default
     task is l, z, h, alpha and tilt of ``frame``; ``step`` takes the report's four-entry
     command too (tilt held).
+
+    Issue 12: every setting is checked against its range (``docs/ranges.md``). The
+    controller builds on its own copy of ``robot``'s model (and collision model): joint
+    limits, frames and geometry are taken at construction, and later changes to the
+    caller's ``robot.model`` do not reach it (:attr:`model` is the copy). ``copy.deepcopy``
+    and ``pickle`` give a controller that steps exactly like this one (its settings and held
+    state included; the guard is copied or pickled with it). A step that raises leaves the
+    controller as it was. One controller is not for concurrent use from several threads
+    (make one per thread); :func:`robin_pin.load` is.
     """
 
     # the settings a user may change between steps, checked as in the constructor
