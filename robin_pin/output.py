@@ -1,48 +1,143 @@
 """Writing results safely: file-safe names, paths checked before a run, atomic writes.
 
-A program checks every output path when it starts (:func:`check_target`), so a run is never
-lost to an unwritable folder at its end; every file is written to a temporary file in the
-same folder and renamed over the target (:func:`write_atomic`), so a reader never sees half
-a file, a symlink planted at the target is replaced, not followed, and an earlier result is
-overwritten only with ``force``.
+A program checks every output path when it starts (:func:`check_targets`), so a run is
+never lost to an unwritable folder at its end; every file is written to a temporary file in
+the same folder and renamed over the target (:func:`atomic_open`, :func:`atomic_path`,
+:func:`write_atomic`), so a reader never sees half a file, a symlink planted at the target
+is replaced, not followed, and an earlier result is overwritten only with ``force``. A
+program writing several files writes each one it can (:class:`Batch`) before it reports
+the ones it could not.
+
+The programs in ``scripts/`` share the rest: a user error is one line
+``program: error: <message>`` on stderr and exit status 2 (:class:`ProgramParser`,
+:func:`user_errors`, :func:`number_flag`), a bug still shows its traceback.
 """
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
 import re
+import stat
+import sys
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
-from typing import IO
+from typing import IO, NoReturn
 
-from robin_pin.exceptions import OutputError
+from robin_pin.checks import Range, real
+from robin_pin.exceptions import OutputError, ParameterError, RobinError
 
 #: Longest file-name stem a result gets (file systems allow 255 bytes for the whole name).
 MAX_STEM = 100
+#: Longest file name when the file system does not say (NAME_MAX of Linux and macOS).
+NAME_MAX = 255
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
 
 
 def safe_name(name: str, fallback: str = "result") -> str:
     """``name`` as a file-name stem: runs of characters other than letters, digits, ``.``,
     ``_`` and ``-`` become ``_``, leading dots are dropped (no ``.``, ``..`` or hidden
-    files), at most :data:`MAX_STEM` characters; ``fallback`` when nothing is left."""
+    files), at most :data:`MAX_STEM` characters; ``fallback`` (made safe the same way)
+    when nothing is left but ``_``."""
     stem = _UNSAFE.sub("_", str(name)).lstrip(".")[:MAX_STEM]
-    return stem if stem.strip("_") else fallback
+    if stem.strip("_"):
+        return stem
+    fallback = _UNSAFE.sub("_", str(fallback)).lstrip(".")[:MAX_STEM]
+    return fallback if fallback.strip("_") else "result"
+
+
+def unique_names(names: Iterable[str], fallback: str = "result") -> list[str]:
+    """:func:`safe_name` of each of ``names``, in order, made unique: a stem already given
+    (compared case-insensitively, for case-insensitive file systems) gets ``-2``, ``-3``,
+    ... (the stem shortened so that it stays within :data:`MAX_STEM`)."""
+    used: set[str] = set()
+    stems = []
+    for name in names:
+        stem = candidate = safe_name(name, fallback)
+        count = 1
+        while candidate.casefold() in used:
+            count += 1
+            suffix = f"-{count}"
+            candidate = stem[: MAX_STEM - len(suffix)] + suffix
+        used.add(candidate.casefold())
+        stems.append(candidate)
+    return stems
+
+
+def _reason(error: BaseException) -> str:
+    return error.strerror if isinstance(error, OSError) and error.strerror else str(error)
+
+
+def _existing(path: Path) -> bool:
+    """Whether ``path`` exists as a file (or a symlink, never followed) that a result may
+    replace; an :class:`OutputError` when it is a directory or not a regular file (a device
+    such as /dev/full, a pipe, a socket: renaming over it would replace the node)."""
+    try:
+        info = os.lstat(path)
+    except (FileNotFoundError, NotADirectoryError):
+        return False  # a parent that is not a folder: check_folder names it
+    except (OSError, ValueError) as error:
+        raise OutputError(f"cannot write {path}: {_reason(error)}") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise OutputError(f"{path} is a directory, not a file to write")
+    if not (stat.S_ISREG(info.st_mode) or stat.S_ISLNK(info.st_mode)):
+        raise OutputError(
+            f"{path} is not a regular file (a device, pipe or socket): results are written "
+            "to regular files only"
+        )
+    return True
+
+
+def _check_name(path: Path) -> None:
+    try:
+        limit = os.pathconf(path.parent, "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):
+        limit = NAME_MAX
+    if len(os.fsencode(path.name)) > limit:
+        raise OutputError(f"cannot write {path}: file name longer than {limit} bytes")
 
 
 def check_target(path: str | os.PathLike, *, force: bool = False) -> Path:
     """``path`` as a file that can be written now: its folder exists (created) and is
-    writable, the path is not a directory, and it does not exist unless ``force``
-    (an :class:`OutputError` naming the path otherwise)."""
+    writable, the path is not a directory nor a device, pipe or socket, its name is not
+    too long, and it does not exist unless ``force`` (an :class:`OutputError` naming the
+    path otherwise). A symlink at ``path`` counts as an existing file: it is replaced,
+    never followed."""
     path = Path(path)
-    if path.is_dir():
-        raise OutputError(f"{path} is a directory, not a file to write")
-    if (path.exists() or path.is_symlink()) and not force:
-        raise OutputError(f"{path} exists: pass --force to overwrite it")
     check_folder(path.parent)
+    _check_name(path)
+    if _existing(path) and not force:
+        raise OutputError(f"{path} exists: pass --force to overwrite it")
     return path
+
+
+def check_targets(paths: Iterable[str | os.PathLike], *, force: bool = False) -> list[Path]:
+    """:func:`check_target` of every path, before a run writes them: also refused, a path
+    given twice (two results would overwrite each other); without ``force``, the existing
+    ones are named together in one :class:`OutputError`."""
+    checked: list[Path] = []
+    seen: dict[str, Path] = {}
+    existing: list[Path] = []
+    for path in map(Path, paths):
+        try:
+            key = os.path.join(os.path.realpath(path.parent), path.name)
+        except (OSError, ValueError):
+            key = os.path.abspath(path)
+        if key in seen:
+            also = "" if str(seen[key]) == str(path) else f" (also as {seen[key]})"
+            raise OutputError(f"{path} would be written twice{also}: two results, one file")
+        seen[key] = path
+        check_folder(path.parent)
+        _check_name(path)
+        if _existing(path):
+            existing.append(path)
+        checked.append(path)
+    if existing and not force:
+        more = f" (and {len(existing) - 1} more earlier results)" if len(existing) > 1 else ""
+        raise OutputError(f"{existing[0]} exists{more}: pass --force to overwrite")
+    return checked
 
 
 def check_folder(folder: str | os.PathLike) -> Path:
@@ -50,35 +145,92 @@ def check_folder(folder: str | os.PathLike) -> Path:
     (an :class:`OutputError` naming it otherwise)."""
     folder = Path(folder)
     try:
+        if folder.exists() and not folder.is_dir():
+            raise OutputError(f"{folder} is not a folder")
         folder.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".robin_pin-check-"):
             pass
-    except OSError as error:
-        raise OutputError(f"cannot write to {folder}: {error.strerror or error}") from None
+    except (OSError, ValueError) as error:
+        if isinstance(error, OutputError):
+            raise
+        raise OutputError(f"cannot write to {folder}: {_reason(error)}") from None
     return folder
+
+
+def _temporary(path: Path) -> tuple[int, str]:
+    """A new temporary file beside ``path`` (hidden, its name short enough whatever the
+    length of ``path``'s): its descriptor and name."""
+    try:
+        return tempfile.mkstemp(dir=path.parent, prefix=f".{path.name[:40]}.", suffix=".tmp")
+    except (OSError, ValueError) as error:
+        raise OutputError(f"cannot write {path}: {_reason(error)}") from None
+
+
+def _commit(temporary: str, path: Path) -> None:
+    """Rename the written ``temporary`` over ``path`` (a file or a symlink there is
+    replaced, not followed), then sync the folder (best effort)."""
+    os.chmod(temporary, 0o644)
+    os.replace(temporary, path)
+    with contextlib.suppress(OSError):
+        folder = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(folder)
+        finally:
+            os.close(folder)
 
 
 @contextlib.contextmanager
 def atomic_open(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator[IO]:
     """Open a temporary file beside ``path`` for writing; on success it is flushed, synced
     and renamed to ``path`` (replacing a file or symlink there, never following it); on
-    failure it is removed and ``path`` is left as it was. Write errors are
-    :class:`OutputError` naming ``path``."""
+    failure it is removed and ``path`` is left as it was. Write errors (a full disk
+    included: flush and sync report it) are :class:`OutputError` naming ``path``."""
     path = Path(path)
+    if not set(mode) <= set("wbt"):
+        raise ParameterError(f"atomic_open writes a new file: mode 'w' or 'wb', got {mode!r}")
+    handle, temporary = _temporary(path)
     try:
-        handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    except OSError as error:
-        raise OutputError(f"cannot write {path}: {error.strerror or error}") from None
-    try:
-        with os.fdopen(handle, mode, **kwargs) as stream:
+        try:
+            stream = os.fdopen(handle, mode, **kwargs)
+        except BaseException:
+            os.close(handle)
+            raise
+        with stream:
             yield stream
             stream.flush()
             os.fsync(stream.fileno())
-        os.chmod(temporary, 0o644)
-        os.replace(temporary, path)
+        _commit(temporary, path)
     except OSError as error:
         Path(temporary).unlink(missing_ok=True)
-        raise OutputError(f"cannot write {path}: {error.strerror or error}") from None
+        if isinstance(error, OutputError):
+            raise
+        raise OutputError(f"cannot write {path}: {_reason(error)}") from None
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """As :func:`atomic_open`, for a writer that takes a file name (a library's
+    ``save(path)``): the path of a new temporary file beside ``path``, for the writer to
+    overwrite; on success it is synced and renamed to ``path``, on failure removed."""
+    path = Path(path)
+    handle, temporary = _temporary(path)
+    os.close(handle)
+    try:
+        yield Path(temporary)
+        handle = os.open(temporary, os.O_RDONLY)
+        try:
+            os.fsync(handle)
+        finally:
+            os.close(handle)
+        _commit(temporary, path)
+    except OSError as error:
+        Path(temporary).unlink(missing_ok=True)
+        if isinstance(error, OutputError):
+            raise
+        raise OutputError(f"cannot write {path}: {_reason(error)}") from None
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
@@ -91,3 +243,114 @@ def write_atomic(path: str | os.PathLike, content: str | bytes) -> Path:
     with atomic_open(path, mode, **kwargs) as stream:
         stream.write(content)
     return Path(path)
+
+
+class Batch:
+    """Several results written one by one, each whatever became of the ones before:
+    :meth:`save` keeps a failure and goes on, :meth:`check` then raises one
+    :class:`OutputError` naming the first failure and how many there were."""
+
+    def __init__(self) -> None:
+        self.written: list[Path] = []
+        self.failed: list[str] = []
+
+    def save(
+        self,
+        path: str | os.PathLike | Iterable[str | os.PathLike],
+        write: Callable,
+        what: str | None = None,
+    ):
+        """Call ``write()``, which writes ``path`` (or the paths given); returns what it
+        returns, or None when it failed with a :class:`RobinError` (an
+        :class:`OutputError` included), which is kept, named by ``what`` (default: the
+        paths) unless it names the path itself."""
+        paths = [Path(path)] if isinstance(path, str | os.PathLike) else list(map(Path, path))
+        try:
+            result = write()
+        except RobinError as error:
+            shown = what or ", ".join(map(str, paths))
+            message = str(error) if isinstance(error, OutputError) else f"{shown}: {error}"
+            self.failed.append(message)
+            return None
+        self.written += paths
+        return result
+
+    def check(self) -> None:
+        """An :class:`OutputError` if a :meth:`save` failed."""
+        if self.failed:
+            more = len(self.failed) - 1
+            tail = f" (and {more} more result{'s' if more > 1 else ''} not written)" if more else ""
+            raise OutputError(self.failed[0] + tail)
+
+
+# -- the programs' command lines ------------------------------------------------------------
+_CONTROL = re.compile(r"[\x00-\x09\x0b-\x1f\x7f]")
+
+
+def printable(text: str) -> str:
+    """``text`` on one line for a terminal or a plot title: line breaks become spaces,
+    other control characters (a NUL in a name) are shown escaped (``\\x00``)."""
+    return " ".join(_CONTROL.sub(lambda m: repr(m[0])[1:-1], str(text)).splitlines())
+
+
+def error_line(error: BaseException) -> str:
+    """The message of ``error`` on one line (:func:`printable`); an OSError as
+    ``file: reason``."""
+    if isinstance(error, OSError) and not isinstance(error, RobinError) and error.strerror:
+        text = f"{error.filename}: {error.strerror}" if error.filename else error.strerror
+    else:
+        text = str(error) or type(error).__name__
+    return printable(text)
+
+
+def fail(prog: str, error: BaseException | str) -> NoReturn:
+    """Print ``prog: error: <message>`` (one line) on stderr and exit with status 2."""
+    message = error if isinstance(error, str) else error_line(error)
+    with contextlib.suppress(OSError):
+        print(f"{prog}: error: {message}", file=sys.stderr, flush=True)
+    raise SystemExit(2)
+
+
+@contextlib.contextmanager
+def user_errors(prog: str) -> Iterator[None]:
+    """Around a program's work: a :class:`RobinError` (bad input, a result that cannot be
+    written) or an OSError (an input file that cannot be read) ends it with one line on
+    stderr and exit status 2 (:func:`fail`); anything else, a bug, keeps its traceback."""
+    try:
+        yield
+    except (RobinError, OSError) as error:
+        fail(prog, error)
+
+
+class ProgramParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, ``prog: error: <message>`` with exit
+    status 2 (``--help`` shows the usage)."""
+
+    def error(self, message: str) -> NoReturn:
+        fail(self.prog, printable(message))
+
+
+def number_flag(
+    within: Range, *, above: float | None = None, what: str = "a number"
+) -> Callable[[str], float]:
+    """An argparse ``type``: the text as a float in ``within`` (and > ``above`` when given),
+    checked with :func:`robin_pin.checks.real`; an error names the text given and the
+    range."""
+    lower = f"({above:g}" if above is not None else f"[{within.lower:g}"
+    shown = f"{lower}, {within.upper:g}] {within.unit}".rstrip()
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not {what}: {text!r}") from None
+        try:
+            value = real("value", value, within=within)
+        except ParameterError:
+            value = None
+        if value is None or (above is not None and value <= above):
+            raise argparse.ArgumentTypeError(f"must be in {shown}, got {text!r}")
+        return value
+
+    parse.__name__ = what  # argparse names the type in some messages
+    return parse

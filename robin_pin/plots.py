@@ -27,6 +27,7 @@ from robin_pin.developed_view import developed_view, point_coordinates, wrap_l
 from robin_pin.exceptions import ParameterError, RobinError
 from robin_pin.jog import JogController, extremal_frames
 from robin_pin.objective import CircularObstacle
+from robin_pin.output import Batch, atomic_open, check_folder
 from robin_pin.runs import Run
 
 __all__ = [
@@ -285,13 +286,25 @@ def terms_figure(
     return fig
 
 
-def save_figure(fig: Figure, stem: str | Path) -> tuple[Path, Path]:
-    """Write ``fig`` as ``stem``.png and ``stem``.svg; returns the two paths. The PNG is
-    drawn last, so that the figure's transforms then give its pixel positions."""
+def save_figure(fig: Figure, stem: str | Path, *, dpi: float | None = None) -> tuple[Path, Path]:
+    """Write ``fig`` as ``stem``.png and ``stem``.svg (``dpi``: the figure's by default);
+    returns the two paths. The PNG is drawn last, so that the figure's transforms then give
+    its pixel positions. Each file is written atomically (:func:`robin_pin.output.atomic_open`:
+    a temporary file renamed over the target, a symlink there replaced, not followed); when
+    one fails the other is still written, then an :class:`OutputError` names the failure."""
     stem = Path(stem)
-    png, svg = stem.with_suffix(".png"), stem.with_suffix(".svg")
-    fig.savefig(svg, metadata={"Date": None})
-    fig.savefig(png, metadata={"Software": None})
+    # the suffixes are added, not substituted: a stem may hold a dot ("weld_1.5_view")
+    png, svg = stem.with_name(stem.name + ".png"), stem.with_name(stem.name + ".svg")
+    options = {} if dpi is None else {"dpi": dpi}
+    batch = Batch()
+    for path, kind, metadata in ((svg, "svg", {"Date": None}), (png, "png", {"Software": None})):
+
+        def write(path=path, kind=kind, metadata=metadata) -> None:
+            with atomic_open(path, "wb") as stream:
+                fig.savefig(stream, format=kind, metadata=metadata, **options)
+
+        batch.save(path, write)
+    batch.check()
     return png, svg
 
 
@@ -312,8 +325,8 @@ def save_run_plots(
     ``compare``: a second run drawn in the time plot; ``name`` (the scenario's) goes into the
     titles, ``label`` names the run (default: null-space on / off). Returns the paths.
     """
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = check_folder(folder)
+    batch = Batch()
     margin = controller.objective_function.margin
     title = f" - {name}" if name else ""
     state = label or ("null-space on" if run.optimize else "null-space off")
@@ -325,7 +338,8 @@ def save_run_plots(
         margin=margin,
         title=f"Developed view{title} ({state})",
     )
-    paths = list(save_figure(figure, folder / "developed_view"))
+    paths = [folder / "developed_view.png", folder / "developed_view.svg"]
+    batch.save(paths[:2], lambda: save_figure(figure, folder / "developed_view"))
     history = objective_history(run, controller)
     compare_history = None if compare is None else objective_history(compare, controller)
     figure = terms_figure(
@@ -337,5 +351,7 @@ def save_run_plots(
         label=label,
         title=f"Clearances and objective terms{title}",
     )
-    paths += save_figure(figure, folder / "terms")
+    paths += [folder / "terms.png", folder / "terms.svg"]
+    batch.save(paths[2:], lambda: save_figure(figure, folder / "terms"))
+    batch.check()
     return paths

@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 
 from robin_pin.jog import JogController
+from robin_pin.output import atomic_open
 from robin_pin.safety_report import UNKNOWN_CLEARANCE, GroupClearance, SafetyReport
 from robin_pin.scenario import Scenario
 from robin_pin.tasks import MovingFrameTask, moving_frame
@@ -304,10 +305,13 @@ def format_summaries(summaries: list[RunSummary]) -> str:
 
 
 def write_csv(run: Run, path: str | Path) -> None:
-    """time, every joint, the task coordinates, the clearances; one row per instant."""
+    """time, every joint, the task coordinates, the clearances; one row per instant.
+    Written atomically (:func:`robin_pin.output.atomic_open`: a temporary file renamed over
+    ``path``, a symlink there replaced, not followed); an :class:`OutputError` when it
+    cannot be written."""
     n = run.q.shape[1]
     names = [label.split(".", 1)[1] if label.startswith("ee.") else label for label in run.labels]
-    with open(path, "w", newline="") as handle:
+    with atomic_open(path, "w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
         writer.writerow(
             [

@@ -6,12 +6,13 @@ Runs the scenario's JOG script (robin_pin.runs.run_scenario), computes the exact
 distances between the robot's collision geometry and the pipe and every branch inlet
 (robin_pin.clearance) at every instant, and prints them next to what the developed-view
 objective believed (its point and link clearances to the obstacle circles), per inlet, with
-the closest link. With --out, writes trajectory.csv, clearance.csv and report.txt there.
+the closest link. With --out, writes trajectory.csv, clearance.csv and report.txt there
+(checked writable before the run, written atomically, earlier ones overwritten only with
+--force). A user error is one line on stderr and exit status 2.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import math
 import sys
@@ -22,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from robin_pin import inlet as inlet_math
+from robin_pin.checks import LENGTH, Range
 from robin_pin.clearance import (
     DEFAULT_INLET_HEIGHT,
     DEFAULT_PIPE_LENGTH,
@@ -30,9 +32,24 @@ from robin_pin.clearance import (
     ClearanceTrace,
     Environment,
 )
-from robin_pin.exceptions import RobinError
+from robin_pin.output import (
+    Batch,
+    ProgramParser,
+    atomic_open,
+    check_targets,
+    number_flag,
+    user_errors,
+    write_atomic,
+)
 from robin_pin.runs import Run, run_scenario, write_csv
 from robin_pin.scenario import Scenario, load_scenario
+
+#: The files --out receives.
+OUT_FILES = ("trajectory.csv", "clearance.csv", "report.txt")
+#: --inlet-height: the branch pipes' height above the surface, a length (1 mm to 10 m).
+INLET_HEIGHT = LENGTH
+#: --pipe-length: the main pipe, centred on z = 0, reaches positions along it within 1 km.
+PIPE_LENGTH = Range(LENGTH.lower, 2e3, "m")
 
 
 @dataclass(frozen=True)
@@ -236,11 +253,22 @@ def _closest_link(report: Report, obstacle: str | None, t: int, *, inlets: bool 
     return link
 
 
-def write_outputs(report: Report, folder: Path, text: str) -> None:
-    folder.mkdir(parents=True, exist_ok=True)
-    write_csv(report.run, folder / "trajectory.csv")
+def write_outputs(report: Report, folder: Path, text: str) -> list[Path]:
+    """trajectory.csv, clearance.csv and report.txt in ``folder``, each written whatever
+    became of the others; returns them, or an OutputError afterwards naming what could not
+    be written."""
+    trajectory, clearance, report_txt = (folder / name for name in OUT_FILES)
+    batch = Batch()
+    batch.save(trajectory, lambda: write_csv(report.run, trajectory))
+    batch.save(clearance, lambda: _write_clearance(report, clearance))
+    batch.save(report_txt, lambda: write_atomic(report_txt, text + "\n"))
+    batch.check()
+    return batch.written
+
+
+def _write_clearance(report: Report, path: Path) -> None:
     trace = report.trace
-    with open(folder / "clearance.csv", "w", newline="") as handle:
+    with atomic_open(path, "w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
         writer.writerow(
             [
@@ -267,25 +295,17 @@ def write_outputs(report: Report, folder: Path, text: str) -> None:
                     *(repr(float(v)) for v in trace.per_obstacle[t]),
                 ]
             )
-    (folder / "report.txt").write_text(text + "\n")
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text!r}")
-    return value
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="clearance_report.py", description=__doc__.split("\n\n")[0]
-    )
+    """The program; a user error is one line on stderr and exit status 2 (a bug keeps its
+    traceback)."""
+    parser = ProgramParser(prog="clearance_report.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", required=True, help="shipped scenario name or TOML file")
-    parser.add_argument("--out", type=Path, help="folder for trajectory.csv, clearance.csv")
+    parser.add_argument(
+        "--out", type=Path, help="folder for trajectory.csv, clearance.csv, report.txt"
+    )
+    parser.add_argument("--force", action="store_true", help="overwrite earlier results in --out")
     parser.add_argument(
         "--null-space",
         choices=("on", "off"),
@@ -294,34 +314,36 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--inlet-height",
-        type=_positive_float,
+        type=number_flag(INLET_HEIGHT, what="a length in metres"),
         default=DEFAULT_INLET_HEIGHT,
-        help=f"height of the branch pipes above the surface [m] (default {DEFAULT_INLET_HEIGHT})",
+        help=f"height of the branch pipes above the surface [m], in {INLET_HEIGHT} "
+        f"(default {DEFAULT_INLET_HEIGHT})",
     )
     parser.add_argument(
         "--pipe-length",
-        type=_positive_float,
+        type=number_flag(PIPE_LENGTH, what="a length in metres"),
         default=DEFAULT_PIPE_LENGTH,
-        help=f"length of the main pipe [m], centred on z = 0 (default {DEFAULT_PIPE_LENGTH})",
+        help=f"length of the main pipe [m], centred on z = 0, in {PIPE_LENGTH} "
+        f"(default {DEFAULT_PIPE_LENGTH})",
     )
     args = parser.parse_args(argv)
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         parser.error(f"--out {str(args.out)!r} exists and is not a folder")
-    try:
+    with user_errors(parser.prog):
         scenario = load_scenario(args.scenario)
+        if args.out is not None:  # every file of the run, checked before it starts
+            check_targets([args.out / name for name in OUT_FILES], force=args.force)
         report = build_report(
             scenario,
             optimize=args.null_space == "on",
             inlet_height=args.inlet_height,
             pipe_length=args.pipe_length,
         )
-    except RobinError as error:
-        parser.exit(2, f"{parser.prog}: error: {error}\n")
-    text = format_report(report)
-    print(text)
-    if args.out is not None:
-        write_outputs(report, args.out, text)
-        print(f"\nwrote {args.out / 'trajectory.csv'}, {args.out / 'clearance.csv'}")
+        text = format_report(report)
+        print(text)
+        if args.out is not None:
+            written = write_outputs(report, args.out, text)
+            print(f"\nwrote {', '.join(map(str, written))}")
     return 0
 
 

@@ -12,13 +12,20 @@ docs/weld-format.md). For every weld (or the one named by ``--weld``) DIR receiv
 - ``<weld>_developed_view.png`` / ``.svg``: planned against achieved path, the inlets, the
   arm at a few instants and the coverage, above the tracking error and clearance in time.
 
+``<weld>`` is the weld's name made safe as a file name (characters other than letters,
+digits, ``.``, ``_`` and ``-`` become ``_``, no leading dot, at most 100 characters), made
+unique with ``-2``, ``-3``, ... when two welds give the same. Every file is checked
+writable before the first inspection and written atomically; earlier results are not
+overwritten without ``--force``.
+
 Headless by default (``--no-viewer``); ``--viewer`` replays the trajectory in MeshCat.
-Exit status: 0 every weld met its targets, 1 some did not, 2 bad input.
+Exit status: 0 every weld met its targets, 1 some did not, 2 bad input or a result that
+could not be written (every other result is written first); a user error is one line on
+stderr.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -35,7 +42,16 @@ from matplotlib.collections import LineCollection
 from matplotlib.patches import Circle
 
 from robin_pin.developed_view import point_coordinates, unwrap_l
-from robin_pin.exceptions import RobinError
+from robin_pin.output import (
+    Batch,
+    ProgramParser,
+    check_targets,
+    printable,
+    unique_names,
+    user_errors,
+    write_atomic,
+)
+from robin_pin.plots import save_figure
 from robin_pin.weld import (
     CHAIN_FRAMES,
     PHASES,
@@ -72,6 +88,13 @@ def _chain(model: pin.Model, q: np.ndarray, radius: float, near_l: float) -> np.
         points[i, 0] = float(unwrap_l(points[i, 0], previous, radius))
         previous = points[i, 0]
     return points
+
+
+def _title_name(name: str, width: int = 60) -> str:
+    """A weld's name for a plot title: one line, shortened, ``$`` not read as math."""
+    name = printable(name)
+    name = name if len(name) <= width else name[: width - 3] + "..."
+    return name.replace("$", r"\$")
 
 
 def plot_inspection(inspection: Inspection, model: pin.Model, stem: Path) -> list[Path]:
@@ -128,7 +151,8 @@ def plot_inspection(inspection: Inspection, model: pin.Model, stem: Path) -> lis
     report = inspection_report(inspection)
     e = report["tracking_error"]["inspect"].get("max", {})
     ax.set_title(
-        f"{inspection.weld.name}: {inspection.weld.kind}, {inspection.weld.pattern.kind}; max "
+        f"{_title_name(inspection.weld.name)}: {inspection.weld.kind}, "
+        f"{inspection.weld.pattern.kind}; max "
         f"error {1e3 * max(e.get('l_m', 0), e.get('z_m', 0), e.get('h_m', 0)):.3g} mm, "
         f"{e.get('alpha_deg', 0):.3g} deg; min clearance "
         f"{1e3 * inspection.clearances.minimum.min():.1f} mm",
@@ -147,11 +171,11 @@ def plot_inspection(inspection: Inspection, model: pin.Model, stem: Path) -> lis
     axc.plot(tr.times, 1e3 * inspection.clearances.minimum, color="tab:purple", lw=0.8)
     axc.set_ylabel("min clearance of the arm [mm]", color="tab:purple")
     axe.legend(loc="upper left", fontsize=7, ncol=4)
-    paths = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
-    for path in paths:
-        fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return paths
+    try:  # atomically, the suffixes added to the stem (a weld's name may hold a dot)
+        png, svg = save_figure(fig, stem, dpi=120)
+    finally:
+        plt.close(fig)
+    return [png, svg]
 
 
 def _replay(robot: pin.RobotWrapper, inspection: Inspection) -> None:
@@ -166,37 +190,81 @@ def _replay(robot: pin.RobotWrapper, inspection: Inspection) -> None:
     viz.play(tr.q[::5], 5 * float(tr.times[1] - tr.times[0]))
 
 
+#: The files of a weld, after its stem.
+SUFFIXES = ("_trajectory.csv", "_report.json", "_developed_view.png", "_developed_view.svg")
+
+
+def weld_files(out: Path, stem: str) -> list[Path]:
+    """The files an inspection writes into ``out`` for the weld of file-name ``stem``."""
+    return [out / f"{stem}{suffix}" for suffix in SUFFIXES]
+
+
+def save_inspection(
+    inspection: Inspection, report: dict, model, out: Path, stem: str, batch: Batch
+) -> None:
+    """Write the weld's trajectory, report and plot into ``out``, each whatever became of
+    the others (``batch`` keeps the failures)."""
+    trajectory, report_json, png, svg = weld_files(out, stem)
+    # write_trajectory writes atomically (robin_pin.output.atomic_open)
+    batch.save(trajectory, lambda: write_trajectory(inspection, trajectory))
+    batch.save(report_json, lambda: write_atomic(report_json, json.dumps(report, indent=2)))
+    batch.save(
+        [png, svg], lambda: plot_inspection(inspection, model, out / f"{stem}_developed_view")
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    """The program; a user error is one line on stderr and exit status 2 (a bug keeps its
+    traceback)."""
+    parser = ProgramParser(prog="inspect_weld.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", required=True, help="shipped name or TOML file")
     parser.add_argument("--out", required=True, type=Path, help="output directory")
     parser.add_argument("--weld", help="inspect only this weld (default: all)")
+    parser.add_argument(
+        "--force", action="store_true", help="overwrite earlier results of these welds in --out"
+    )
     viewer = parser.add_mutually_exclusive_group()
     viewer.add_argument("--no-viewer", dest="viewer", action="store_false", default=False)
     viewer.add_argument("--viewer", dest="viewer", action="store_true", help="MeshCat replay")
     args = parser.parse_args(argv)
-    try:
+    with user_errors(parser.prog):
         welds = load_weld_scenario(args.scenario)
-        selected = [welds.weld(args.weld)] if args.weld else list(welds.welds)
+        chosen = [welds.weld(args.weld)] if args.weld else list(welds.welds)
+        # file names from every weld of the file, so that a weld's do not depend on --weld
+        stems = unique_names((w.name for w in welds.welds), "weld")
+        selected = [
+            (w, s) for w, s in zip(welds.welds, stems, strict=True) if any(w is c for c in chosen)
+        ]
+        # every file of the run, checked before the first inspection
+        check_targets(
+            [path for _, stem in selected for path in weld_files(args.out, stem)],
+            force=args.force,
+        )
+        for weld, stem in selected:
+            if stem != weld.name:
+                print(f"weld {printable(repr(weld.name))}: its files are {stem}_*")
         scenario = welds.scenario
         robot = scenario.load_robot()
-        args.out.mkdir(parents=True, exist_ok=True)
         ok = True
-        for weld in selected:
-            inspection = inspect_weld(scenario, weld, robot, welds.settings)
+        batch = Batch()  # a weld that fails or cannot be written: the next one is inspected
+        for weld, stem in selected:
+            inspection = batch.save(
+                [],
+                lambda weld=weld: inspect_weld(scenario, weld, robot, welds.settings),
+                what=f"weld {printable(repr(weld.name))}",
+            )
+            if inspection is None:
+                ok = False
+                continue
             report = inspection_report(inspection)
             report["scenario"] = scenario.name
-            stem = args.out / weld.name
-            write_trajectory(inspection, stem.with_name(f"{weld.name}_trajectory.csv"))
-            stem.with_name(f"{weld.name}_report.json").write_text(json.dumps(report, indent=2))
-            plot_inspection(inspection, robot.model, stem.with_name(f"{weld.name}_developed_view"))
+            save_inspection(inspection, report, robot.model, args.out, stem, batch)
             print(format_report(report))
             print()
             ok &= report["ok"]
             if args.viewer:
                 _replay(robot, inspection)
-    except RobinError as error:
-        parser.exit(2, f"{parser.prog}: error: {error}\n")
+        batch.check()  # after every weld: each result that could be written is
     return 0 if ok else 1
 
 

@@ -10,6 +10,8 @@ quit; a held key jogs, its release stops the motion within 0.1 s (a tap jogs for
 --key-delay). See docs/demo.md. --script plays the scenario's script (in real time with
 the viewer) and prints its summary with and without the null-space term. --out writes
 trajectory.csv, summary.txt and the plots; --html a self-contained animation of the run.
+Every file is checked writable before the run and written atomically; earlier results are
+not overwritten without --force. Bad input: one line on stderr, exit status 2.
 --guard M guards the 13-DoF JOG (and the script) with the exact 3D clearance to the pipe and
 the inlets: slowed from M metres, halted 2 mm before contact; the status line shows the
 clearance and the closest link and object, the summary the smallest clearance.
@@ -21,45 +23,43 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import signal
 import sys
 from pathlib import Path
 
 from robin_pin import keyboard as kb
+from robin_pin.checks import DISTANCE, Range
 from robin_pin.clearance import DEFAULT_STOP, ClearanceGuard
 from robin_pin.exceptions import RobinError
+from robin_pin.output import (
+    Batch,
+    ProgramParser,
+    atomic_path,
+    check_targets,
+    error_line,
+    number_flag,
+    user_errors,
+    write_atomic,
+)
 from robin_pin.runs import Run, format_summaries, run_scenario, summarize, write_csv
 from robin_pin.scenario import load_scenario, shipped_scenarios
 
+PROG = "jog_demo.py"
 HTML_FPS = 20.0  # frames per second of the --html animation
+#: --key-delay and --key-timeout [s].
+KEY_TIME = Range(1e-3, 5.0, "s")
+#: The files --out receives: always, and for a developed-view scenario (the plots).
+OUT_FILES = ("trajectory.csv", "summary.txt")
+PLOT_FILES = ("developed_view.png", "developed_view.svg", "terms.png", "terms.svg")
 
-
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number of seconds: {text!r}") from None
-    if not (math.isfinite(value) and 0.0 < value <= 5.0):
-        raise argparse.ArgumentTypeError(f"must be in (0, 5] s, got {text!r}")
-    return value
-
-
-def _slow_distance(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a distance in metres: {text!r}") from None
-    if not (math.isfinite(value) and DEFAULT_STOP < value <= 1.0):
-        raise argparse.ArgumentTypeError(
-            f"must be in ({DEFAULT_STOP:g}, 1] m (above the halt distance), got {text!r}"
-        )
-    return value
+_seconds = number_flag(KEY_TIME, what="a number of seconds")
+# the guard slows from M m, above the halt distance
+_slow_distance = number_flag(DISTANCE, above=DEFAULT_STOP, what="a distance in metres")
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(
-        prog="jog_demo.py", description=__doc__, formatter_class=argparse.RawTextHelpFormatter
+    parser = ProgramParser(
+        prog=PROG, description=__doc__, formatter_class=argparse.RawTextHelpFormatter
     )
     parser.add_argument(
         "--scenario",
@@ -98,6 +98,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help=f"3D guard: slow down from M m of exact clearance, halt at {DEFAULT_STOP:g} m "
         "(e.g. 0.02; off by default)",
     )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="overwrite earlier results in --out and --html (refused without it)",
+    )
     args = parser.parse_args(argv)
     if args.key_timeout > args.key_delay:
         parser.error(
@@ -109,6 +114,18 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     if html_folder and not html_folder.is_dir() and html_folder.resolve() != _resolve(args.out):
         parser.error(f"--html {str(args.html)!r}: folder {str(args.html.parent)!r} does not exist")
     return args
+
+
+def output_files(args: argparse.Namespace, scenario) -> list[Path]:
+    """The files the run will write: in --out (the plots for a developed-view scenario
+    only), and --html."""
+    files = []
+    if args.out is not None:
+        names = OUT_FILES + (PLOT_FILES if scenario.mode == "developed_view" else ())
+        files += [args.out / name for name in names]
+    if args.html is not None:
+        files.append(args.html)
+    return files
 
 
 def _say(*args, **kwargs) -> None:
@@ -168,40 +185,57 @@ def _guard_report(run: Run, guard, compare: Run | None, compare_guard) -> str:
     )
 
 
-def _save(args, run: Run, compare: Run | None, scenario, robot, viewer, text: str, label) -> None:
-    if args.out:
-        args.out.mkdir(parents=True, exist_ok=True)
-        write_csv(run, args.out / "trajectory.csv")
-        (args.out / "summary.txt").write_text(text + "\n")
-        written = [args.out / "trajectory.csv", args.out / "summary.txt"]
-        if scenario.mode == "developed_view":
-            from robin_pin.plots import save_run_plots
-
-            controller = scenario.controller(robot)
-            written += save_run_plots(
-                run,
-                robot,
-                controller,
-                scenario.obstacles,
-                args.out,
-                compare=compare,
-                name=scenario.name,
-                label=label,
-            )
-        else:
-            _say(f"no plots: they draw the developed view (mode {scenario.mode!r})")
-        _say("wrote " + ", ".join(str(p) for p in written))
-    if args.html:
-        frames = _resample(run, HTML_FPS)
+def _html(path: Path, frames: list, robot, scenario, viewer) -> None:
+    """The animation of ``frames`` as an offline page at ``path`` (written atomically):
+    from the live ``viewer``, else from a viewer started for it."""
+    with atomic_path(path) as temporary:
         if viewer is not None:
-            viewer.save_html(args.html, frames, 1.0 / HTML_FPS)
+            viewer.save_html(temporary, frames, 1.0 / HTML_FPS)
         else:
             from robin_pin.viewer import save_animation_html
 
             save_animation_html(
-                robot, frames, args.html, 1.0 / HTML_FPS, **_viewer_options(scenario)
+                robot, frames, temporary, 1.0 / HTML_FPS, **_viewer_options(scenario)
             )
+
+
+def _save(args, run: Run, compare: Run | None, scenario, robot, viewer, text: str, label) -> None:
+    """Write every result it can (the trajectory first), then an OutputError naming what
+    could not be written."""
+    batch = Batch()
+    if args.out:
+        batch.save(args.out / "trajectory.csv", lambda: write_csv(run, args.out / "trajectory.csv"))
+        batch.save(
+            args.out / "summary.txt", lambda: write_atomic(args.out / "summary.txt", text + "\n")
+        )
+        if scenario.mode == "developed_view":
+            from robin_pin.plots import save_run_plots
+
+            batch.save(
+                [args.out / name for name in PLOT_FILES],
+                lambda: save_run_plots(
+                    run,
+                    robot,
+                    scenario.controller(robot),
+                    scenario.obstacles,
+                    args.out,
+                    compare=compare,
+                    name=scenario.name,
+                    label=label,
+                ),
+            )
+        else:
+            _say(f"no plots: they draw the developed view (mode {scenario.mode!r})")
+    frames = []
+    if args.html:
+        frames = _resample(run, HTML_FPS)
+        batch.save(args.html, lambda: _html(args.html, frames, robot, scenario, viewer))
+    written = [str(path) for path in batch.written if path != args.html]
+    if written:
+        _say("wrote " + ", ".join(written))
+    if args.html in batch.written:
         _say(f"wrote {args.html} ({len(frames)} frames)")
+    batch.check()
 
 
 def _viewer_options(scenario) -> dict:
@@ -213,6 +247,13 @@ def _viewer_options(scenario) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The program; a user error is one line on stderr and exit status 2 (a bug keeps its
+    traceback)."""
+    with user_errors(PROG):
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     args = parse_args(argv)
     if not args.script and not sys.stdin.isatty() and args.no_viewer:
         # headless with no terminal to read keys from: the scenario's script is the JOG
@@ -221,15 +262,17 @@ def main(argv: list[str] | None = None) -> int:
         )
         args.script = True
     if not args.script and not sys.stdin.isatty():
-        print(
-            "jog_demo: error: the keyboard JOG needs a terminal on stdin, and stdin is not "
-            "one.\nTo play the scenario's JOG script headless instead, run:\n"
-            "    python scripts/jog_demo.py --script --no-viewer",
+        _say(
+            f"{PROG}: error: the keyboard JOG needs a terminal on stdin, and stdin is not "
+            "one; to play the scenario's JOG script headless instead, run: "
+            "python scripts/jog_demo.py --script --no-viewer",
             file=sys.stderr,
         )
         return 2
     try:
         scenario = load_scenario(args.scenario)
+        # every file the run will write, checked before it starts
+        check_targets(output_files(args, scenario), force=args.force)
         robot = scenario.load_robot()
         if scenario.variant != "full" and (args.html or not args.no_viewer):
             raise RobinError(
@@ -240,8 +283,8 @@ def main(argv: list[str] | None = None) -> int:
         session = None if args.script else kb.JogSession(scenario, robot, guard=guard)
         player = kb.ScriptPlayer(scenario, robot, guard=guard) if args.script else None
         compare_guard = _guard(args, scenario, robot) if args.script else None
-    except RobinError as error:
-        print(f"jog_demo: error: {error}", file=sys.stderr)
+    except (RobinError, OSError) as error:  # OSError: a scenario file that cannot be read
+        _say(f"{PROG}: error: {error_line(error)}", file=sys.stderr)
         return 2
     for name in ("SIGTERM", "SIGHUP"):
         if hasattr(signal, name):
@@ -277,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
                 viewer = None
         except RobinError as error:
             status = 1
-            _say(f"\njog_demo: error: {error}; keeping what was run", file=sys.stderr)
+            _say(f"\n{PROG}: error: {error_line(error)}; keeping what was run", file=sys.stderr)
         run = player.run() if player is not None else session.run()
         text = _report(run, compare, scenario, player)
         if guard is not None:
@@ -286,9 +329,9 @@ def main(argv: list[str] | None = None) -> int:
         label = None if player is not None else "keyboard JOG"
         try:  # the live viewer writes --html only if it worked to the end
             _save(args, run, compare, scenario, robot, None if status else viewer, text, label)
-        except RobinError as error:
-            status = 1
-            _say(f"jog_demo: error while writing the results: {error}", file=sys.stderr)
+        except (RobinError, OSError) as error:
+            status = status if status == 130 else 2
+            _say(f"{PROG}: error: {error_line(error)}", file=sys.stderr)
         if viewer is not None and player is not None and not status and sys.stdin.isatty():
             viewer.animate(_resample(run, HTML_FPS), 1.0 / HTML_FPS)
             with contextlib.suppress(EOFError):

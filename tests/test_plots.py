@@ -3,11 +3,13 @@ show the obstacles where they are, the probe's path and the arm."""
 
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
 from matplotlib.colors import to_rgb
+from matplotlib.figure import Figure
 from matplotlib.image import imread
 
 import robin_pin
@@ -151,3 +153,21 @@ def test_bad_input():
         plots.developed_view_figure(partial, conventional, 0.203)
     # a run of one step is drawn
     assert plots.developed_view_figure(partial, robot, 0.203, scenario.obstacles).axes
+
+
+def test_save_figure_is_atomic_and_writes_the_other_file_when_one_fails(tmp_path):
+    figure = Figure()
+    figure.add_subplot().plot([0, 1], [0, 1])
+    victim = tmp_path / "victim"
+    victim.write_text("precious")
+    (tmp_path / "v1.5.png").symlink_to(victim)  # replaced, not followed
+    (tmp_path / "v1.5.svg").mkdir()  # the SVG cannot be written
+    with pytest.raises(robin_pin.OutputError, match=r"v1\.5\.svg"):
+        plots.save_figure(figure, tmp_path / "v1.5")
+    png = tmp_path / "v1.5.png"  # the suffix added to a stem with a dot, not substituted
+    assert not png.is_symlink() and png.read_bytes()[:8] == PNG_SIGNATURE
+    assert victim.read_text() == "precious"
+    assert sorted(os.listdir(tmp_path)) == ["v1.5.png", "v1.5.svg", "victim"]  # no temporary
+    png, svg = plots.save_figure(figure, tmp_path / "again", dpi=50)
+    assert imread(png).shape[1] == round(figure.get_figwidth() * 50)
+    assert b"<svg" in svg.read_bytes()[:1000]
