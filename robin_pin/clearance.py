@@ -47,7 +47,7 @@ import numpy as np
 import pinocchio as pin
 
 from robin_pin.bodies import ON_PIPE_LINKS
-from robin_pin.checks import real
+from robin_pin.checks import DISTANCE, LENGTH, POSITION, Range, real
 from robin_pin.exceptions import ParameterError
 from robin_pin.jog import GuardReport
 from robin_pin.kinematics import check_vector
@@ -78,6 +78,11 @@ DEFAULT_SLOW = 0.02
 DEFAULT_STOP = 0.002
 #: Approach [m] per step below which :class:`ClearanceGuard` does not slow (coal's jitter).
 APPROACH_TOLERANCE = 2e-6
+#: Ranges: the pipe radius, inlet radii and heights are lengths (1 mm to 10 m,
+#: :data:`robin_pin.checks.LENGTH`), inlet positions within 1 km (``POSITION``), the guard's
+#: ``slow``, ``stop`` and ``approach_tolerance`` distances of 0 to 1 m (``DISTANCE``, ``slow``
+#: > 0); the main pipe cylinder is 10 cm to 1 km long.
+PIPE_LENGTH = Range(0.1, 1000.0, "m")
 
 
 @dataclass(frozen=True)
@@ -95,10 +100,10 @@ class Inlet:
     height: float = DEFAULT_INLET_HEIGHT
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "l", real("inlet l", self.l))
-        object.__setattr__(self, "z", real("inlet z", self.z))
-        object.__setattr__(self, "radius", real("inlet radius", self.radius, positive=True))
-        object.__setattr__(self, "height", real("inlet height", self.height, positive=True))
+        object.__setattr__(self, "l", real("inlet l", self.l, within=POSITION))
+        object.__setattr__(self, "z", real("inlet z", self.z, within=POSITION))
+        object.__setattr__(self, "radius", real("inlet radius", self.radius, within=LENGTH))
+        object.__setattr__(self, "height", real("inlet height", self.height, within=LENGTH))
 
     @classmethod
     def from_obstacle(cls, obstacle: CircularObstacle, height: float | None = None) -> Inlet:
@@ -131,7 +136,9 @@ def inlet_placement(pipe_radius: float, inlet: Inlet) -> pin.SE3:
 class Environment:
     """The main pipe (radius ``pipe_radius`` [m], along z_0, ``pipe_length`` [m] centred on
     z = 0) and the branch ``inlets`` (:class:`Inlet`, or :class:`CircularObstacle` taken as
-    an inlet of its own ``height``, or of ``inlet_height`` [m] when given).
+    an inlet of its own ``height``, or of ``inlet_height`` [m] when given). ``pipe_radius``
+    and ``inlet_height`` are in :data:`robin_pin.checks.LENGTH` (1 mm to 10 m),
+    ``pipe_length`` in :data:`PIPE_LENGTH` (10 cm to 1 km); ParameterError otherwise.
 
     Objects: ``pipe``, ``inlet_0``, ``inlet_1``, ... (:attr:`objects`).
     """
@@ -144,10 +151,10 @@ class Environment:
         pipe_length: float = DEFAULT_PIPE_LENGTH,
         inlet_height: float | None = None,
     ) -> None:
-        self.pipe_radius = real("pipe_radius", pipe_radius, positive=True)
-        self.pipe_length = real("pipe_length", pipe_length, positive=True)
+        self.pipe_radius = real("pipe_radius", pipe_radius, within=LENGTH)
+        self.pipe_length = real("pipe_length", pipe_length, within=PIPE_LENGTH)
         if inlet_height is not None:
-            inlet_height = real("inlet_height", inlet_height, positive=True)
+            inlet_height = real("inlet_height", inlet_height, within=LENGTH)
         if isinstance(inlets, Inlet | CircularObstacle | str | bytes):
             raise ParameterError(f"inlets must be a sequence of Inlet, got {inlets!r}")
         converted = []
@@ -551,9 +558,9 @@ class ClearanceGuard:
             raise ParameterError(
                 f"clearance_model must be a ClearanceModel, got {clearance_model!r}"
             )
-        slow = real("slow", slow)
-        stop = real("stop", stop, non_negative=True)
-        tolerance = real("approach_tolerance", approach_tolerance, non_negative=True)
+        slow = real("slow", slow, positive=True, within=DISTANCE)
+        stop = real("stop", stop, within=DISTANCE)
+        tolerance = real("approach_tolerance", approach_tolerance, within=DISTANCE)
         if not slow > stop:
             raise ParameterError(f"slow = {slow!r} m must be greater than stop = {stop!r} m")
         self.model = clearance_model
@@ -693,6 +700,7 @@ __all__ = [
     "DEFAULT_SLOW",
     "DEFAULT_STOP",
     "PIPE",
+    "PIPE_LENGTH",
     "Clearance",
     "ClearanceGuard",
     "ClearanceModel",

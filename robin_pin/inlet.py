@@ -37,26 +37,49 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robin_pin.developed_view import check_radius, wrap_l
+from robin_pin.checks import GAIN, LENGTH, MARGIN, POSITION, real, real_array
+from robin_pin.developed_view import wrap_l
 from robin_pin.exceptions import ParameterError
+
+#: Ranges of the arguments: the pipe radius R and the inlet radius r are lengths (1 mm to
+#: 10 m, r <= R), coordinates l, z, h, l0, z0 positions within 1 km (so no square of them
+#: overflows), ``margin`` 0 or 0.1 mm to 1 m, weights 0 to 1e6 (:mod:`robin_pin.checks`).
+#: Most samples of :func:`compare_circle` and :func:`segment_minimum`.
+MAX_SAMPLES = 1_000_000
+
+
+def check_radius(radius: object) -> float:
+    """The pipe radius R [m] in :data:`robin_pin.checks.LENGTH`, or a ParameterError."""
+    return real("pipe radius", radius, within=LENGTH)
 
 
 def _inlet_radius(r: object, R: float) -> float:
-    if isinstance(r, bool) or not isinstance(r, int | float | np.floating | np.integer):
-        raise ParameterError(f"inlet radius must be a real number, got {r!r}")
-    r = float(r)
-    if not math.isfinite(r) or r <= 0.0:
-        raise ParameterError(f"inlet radius must be finite and > 0, got {r!r}")
+    r = real("inlet radius", r, positive=True, within=LENGTH)
     if r > R:
         raise ParameterError(f"inlet radius {r!r} m exceeds the pipe radius {R!r} m")
     return r
 
 
 def _finite_array(name: str, value: object) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
+    array = real_array(name, value)
     if not np.all(np.isfinite(array)):
         raise ParameterError(f"{name} must be finite, got {value!r}")
+    if array.size and not np.all(np.abs(array) <= POSITION.upper):
+        raise ParameterError(f"{name} = {value!r} is outside its range {POSITION}")
     return array
+
+
+def _samples(name: str, value: object, least: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ParameterError(f"{name} must be an integer, got {value!r}")
+    if not least <= value <= MAX_SAMPLES:
+        raise ParameterError(f"{name} = {value!r} is outside its range [{least}, {MAX_SAMPLES}]")
+    return int(value)
+
+
+def _margin(margin: object) -> float:
+    margin = real("margin", margin, non_negative=True)
+    return margin if margin == 0.0 else real("margin", margin, within=MARGIN)
 
 
 def _axis_distance2(l, z, l0, z0, R, h, front_only=True):
@@ -121,8 +144,10 @@ def clearance(
 def circle_clearance(l: object, z: object, l0: float, z0: float, r: float, R: float) -> np.ndarray:
     """|P - S| - r [m] of the report's circle model (l the short way round)."""
     R = check_radius(R)
-    dl = wrap_l(np.asarray(l, dtype=float) - l0, R)
-    return np.hypot(dl, np.asarray(z, dtype=float) - z0) - r
+    r = real("circle radius", r, positive=True, within=LENGTH)
+    l0, z0 = float(_finite_array("l0", l0)), float(_finite_array("z0", z0))
+    dl = wrap_l(_finite_array("l", l) - l0, R)
+    return np.hypot(dl, _finite_array("z", z) - z0) - r
 
 
 def half_width(R: float, r: float, dz: object = 0.0, h: object = 0.0) -> np.ndarray:
@@ -130,7 +155,7 @@ def half_width(R: float, r: float, dz: object = 0.0, h: object = 0.0) -> np.ndar
     height ``h`` above the surface: R asin(sqrt(r^2 - dz^2) / (R + h)); nan for |dz| >= r."""
     R = check_radius(R)
     r = _inlet_radius(r, R)
-    dz, h = np.asarray(dz, dtype=float), np.asarray(h, dtype=float)
+    dz, h = _finite_array("dz", dz), _finite_array("h", h)
     with np.errstate(invalid="ignore"):
         chord = np.sqrt(r**2 - dz**2)
         return np.where(np.abs(dz) < r, R * np.arcsin(np.minimum(chord / (R + h), 1.0)), np.nan)
@@ -172,6 +197,7 @@ def compare_circle(R: float, r: float, samples: int = 2001) -> CircleComparison:
     """Compare the circle of radius r with the exact envelope of an inlet of radius r."""
     R = check_radius(R)
     r = _inlet_radius(r, R)
+    samples = _samples("samples", samples, 3)
     t = np.linspace(-1.0, 1.0, samples)
     dz = r * np.sin(0.5 * np.pi * t)  # denser near |dz| = r
     width = np.nan_to_num(half_width(R, r, dz), nan=0.0)
@@ -231,8 +257,10 @@ def segment_minimum(
     ``samples`` values of k and refined by safeguarded Newton steps on dg/dk.
     """
     R = check_radius(R)
-    p0 = _finite_array("p0", p0).reshape(2)
-    p1 = _finite_array("p1", p1).reshape(2)
+    samples = _samples("samples", samples, 3)
+    p0, p1 = _finite_array("p0", p0), _finite_array("p1", p1)
+    if p0.shape != (2,) or p1.shape != (2,):
+        raise ParameterError(f"p0 and p1 must be points (l, z), got {p0!r}, {p1!r}")
     d = np.array([float(wrap_l(p1[0] - p0[0], R)), p1[1] - p0[1]])
 
     def g(k):
@@ -300,7 +328,9 @@ def penalty(s2: np.ndarray, r: float, margin: float) -> tuple[np.ndarray, np.nda
     ``margin = 0``: the report's f = s^2 - r^2 inside (s < r), 0 outside; ``margin = m > 0``:
     the C^1 form f = -(r_m^2 - s^2)^2 / (r_m^2 - r^2) inside r_m = r + m, 0 outside.
     """
-    s2 = np.asarray(s2, dtype=float)
+    s2 = real_array("s2", s2)
+    r = real("r", r, within=LENGTH)
+    margin = _margin(margin)
     reach2 = (r + margin) ** 2
     on = s2 < reach2
     if margin == 0.0:
@@ -344,7 +374,17 @@ def inlet_terms(
     if points.ndim != 2 or points.shape[1] != 3:
         raise ParameterError(f"points must have shape (P, 3), got {points.shape}")
     count = len(points)
-    k1 = np.broadcast_to(_finite_array("point_weights", point_weights), (count,))
+    weight = real("weight", weight, within=GAIN)
+    margin = _margin(margin)
+    k1 = _finite_array("point_weights", point_weights)
+    if k1.size and not np.all((k1 >= GAIN.lower) & (k1 <= GAIN.upper)):
+        raise ParameterError(f"point_weights = {point_weights!r} is outside its range {GAIN}")
+    try:
+        k1 = np.broadcast_to(k1, (count,))
+    except ValueError:
+        raise ParameterError(
+            f"point_weights must be one number or {count}, got {k1.shape}"
+        ) from None
     reach = _inlet_radius(r + margin, R)
     value, grad = envelope(points[:, 0], points[:, 1], l0, z0, reach, R)
     s2 = value + reach**2

@@ -5,6 +5,10 @@ robot body away from; they are not drawn in the developed view and have no objec
 The main pipe and its branch inlets are not scene obstacles: they come from the pipe radius
 and the developed-view obstacles (each :class:`robin_pin.CircularObstacle` stands for an
 inlet of its ``height``).
+
+Ranges (:mod:`robin_pin.checks`): centres within 1 km of the origin (``POSITION``), sizes,
+radii and lengths 1 mm to 10 m (``LENGTH``), angles within 100 rad (``ANGLE``), the axis
+entries within 1e3 (:data:`DIRECTION`, normalised, not zero).
 """
 
 from __future__ import annotations
@@ -13,18 +17,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robin_pin.checks import real
+from robin_pin.checks import ANGLE, LENGTH, POSITION, Range, real, real_array
 from robin_pin.exceptions import ParameterError
 
+#: Range of the entries of a cylinder's axis direction.
+DIRECTION = Range(-1e3, 1e3, "")
 
-def _vector3(name: str, value: object) -> tuple[float, float, float]:
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be 3 finite numbers, got {value!r}") from None
+
+def _vector3(name: str, value: object, within: Range) -> tuple[float, float, float]:
+    if isinstance(value, str | bytes):
+        raise ParameterError(f"{name} must be 3 finite numbers, got {value!r}")
+    array = real_array(name, value)
     if array.shape != (3,) or not np.all(np.isfinite(array)):
         raise ParameterError(f"{name} must be 3 finite numbers, got {value!r}")
-    return (float(array[0]), float(array[1]), float(array[2]))
+    return tuple(real(f"{name}[{i}]", float(x), within=within) for i, x in enumerate(array))
 
 
 @dataclass(frozen=True)
@@ -38,12 +44,9 @@ class Box:
     name: str = "box"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", _vector3("box center", self.center))
-        size = _vector3("box size", self.size)
-        if min(size) <= 0.0:
-            raise ParameterError(f"box size must be positive, got {list(size)}")
-        object.__setattr__(self, "size", size)
-        object.__setattr__(self, "rpy", _vector3("box rpy", self.rpy))
+        object.__setattr__(self, "center", _vector3("box center", self.center, POSITION))
+        object.__setattr__(self, "size", _vector3("box size", self.size, LENGTH))
+        object.__setattr__(self, "rpy", _vector3("box rpy", self.rpy, ANGLE))
         if not isinstance(self.name, str) or not self.name:
             raise ParameterError(f"box name must be a non-empty string, got {self.name!r}")
 
@@ -60,14 +63,14 @@ class Cylinder:
     name: str = "cylinder"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", _vector3("cylinder center", self.center))
-        axis = np.array(_vector3("cylinder axis", self.axis))
+        object.__setattr__(self, "center", _vector3("cylinder center", self.center, POSITION))
+        axis = np.array(_vector3("cylinder axis", self.axis, DIRECTION))
         norm = float(np.linalg.norm(axis))
         if norm < 1e-9:
             raise ParameterError(f"cylinder axis must not be zero, got {list(self.axis)}")
         object.__setattr__(self, "axis", tuple(float(a) for a in axis / norm))
-        object.__setattr__(self, "radius", real("cylinder radius", self.radius, positive=True))
-        object.__setattr__(self, "length", real("cylinder length", self.length, positive=True))
+        object.__setattr__(self, "radius", real("cylinder radius", self.radius, within=LENGTH))
+        object.__setattr__(self, "length", real("cylinder length", self.length, within=LENGTH))
         if not isinstance(self.name, str) or not self.name:
             raise ParameterError(f"cylinder name must be a non-empty string, got {self.name!r}")
 

@@ -35,6 +35,14 @@ inside an inlet circle) or blocked for the arm (a link inside an inlet circle).
 
 Weld scenarios: :func:`load_weld_scenario` reads a scenario TOML file with ``[[welds]]`` and
 ``[inspection]`` tables (format in ``docs/weld-format.md``).
+
+Every number is checked against a documented physical range (:data:`SPACING` and the others
+here, the rest from :mod:`robin_pin.checks`), and the sizes derived from them are bounded: a
+path has at most :data:`MAX_SAMPLES` samples and an inspection at most
+:data:`MAX_PLANNED_STEPS` planned control steps (both refused before anything is sampled or
+run, naming the values), and a tracked trajectory that is not done after
+:data:`MAX_STRETCH` times its planned duration is cut off there, the cut reported
+(:attr:`Tracking.cut_off`, the report's ``time.cut_off``).
 """
 
 from __future__ import annotations
@@ -51,14 +59,27 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from robin_pin.checks import real
-from robin_pin.developed_view import check_radius, point_coordinates, unwrap_l, wrap_l
+from robin_pin.checks import (
+    ANGLE,
+    DEGREES,
+    DISTANCE,
+    DURATION,
+    HEIGHT,
+    LENGTH,
+    PERIOD,
+    POSITION,
+    SPEED,
+    Range,
+    real,
+)
+from robin_pin.developed_view import point_coordinates, unwrap_l, wrap_l
 from robin_pin.exceptions import ParameterError, RobinError, ScenarioError
 from robin_pin.jog import JogController
 from robin_pin.objective import CircularObstacle
+from robin_pin.output import atomic_open
 from robin_pin.runs import final_safety_row, safety_columns, safety_row
 from robin_pin.safety_report import CONTACT_DEPTH, GroupClearance, touches
-from robin_pin.scenario import parse_scenario, read_scenario_file, typed
+from robin_pin.scenario import parse_scenario, read_scenario_file, show, typed
 
 KINDS: tuple[str, ...] = ("circumferential", "longitudinal", "saddle")
 PATTERNS: tuple[str, ...] = ("along", "raster")
@@ -74,10 +95,52 @@ PREDICTION_PERIOD = 5
 #: the extremal points of the JOG objective and the probe.
 CHAIN_FRAMES: tuple[str, ...] = ("dh_2", "dh_4", "dh_6", "dh_8", "dh_10", "dh_13", "ee")
 
+# -- ranges and bounds (docs/weld-format.md) ------------------------------------------------
+#: Path sample spacing: 10 um to 10 cm.
+SPACING = Range(1e-5, 0.1, "m")
+#: Heading rate limits: 1 mrad/s to 100 rad/s.
+ANGULAR_SPEED = Range(1e-3, 100.0, "rad/s")
+#: Path acceleration limits: 1 mm/s^2 to 100 m/s^2.
+PATH_ACCELERATION = Range(1e-3, 100.0, "m/s^2")
+#: Shares of a limit (joint_speed_share, min_slowdown): (0, 1].
+SHARE = Range(0.0, 1.0, "")
+#: Heading tolerance: (0, pi] rad, (0, 180] deg in a file.
+HEADING_TOLERANCE = Range(0.0, math.pi, "rad")
+HEADING_TOLERANCE_DEG = Range(0.0, 180.0, "deg")
+#: How many times its planned duration a tracked trajectory may take (``max_stretch``).
+STRETCH = Range(1.0, 1000.0, "")
+#: A tracked trajectory not done after this many times its planned duration is cut off.
+MAX_STRETCH = 10.0
+#: Most samples of a path (weld, raster, start-up move, transit arc) or coverage bins.
+MAX_SAMPLES = 1_000_000
+#: Most planned control steps of one inspection (start-up and weld): 66 min at dt = 4 ms.
+MAX_PLANNED_STEPS = 1_000_000
+#: Most approach points of a weld.
+MAX_APPROACH = 100
+#: Elements of the (obstacle, row, point) arrays of :func:`chain_clearances` at a time.
+_CHUNK = 2_000_000
+
 
 # -- checks ---------------------------------------------------------------------------------
 def _set(obj: object, name: str, value: object) -> None:
     object.__setattr__(obj, name, value)
+
+
+def check_radius(radius: object) -> float:
+    """The pipe radius R [m] in :data:`robin_pin.checks.LENGTH`, or a ParameterError."""
+    return real("pipe radius", radius, within=LENGTH)
+
+
+def _count(what: str, length: float, spacing: float) -> int:
+    """Samples of ``length`` [m] every ``spacing`` [m] or less (at least 2), at most
+    :data:`MAX_SAMPLES` (a ParameterError naming the values otherwise)."""
+    n = length / spacing
+    if not n <= MAX_SAMPLES - 1:
+        raise ParameterError(
+            f"{what}: {length:.6g} m sampled every spacing = {spacing!r} m is {n + 1:.3g} "
+            f"samples; at most {MAX_SAMPLES} (a larger spacing or a shorter path)"
+        )
+    return max(2, math.ceil(n) + 1)
 
 
 # -- weld geometry --------------------------------------------------------------------------
@@ -107,8 +170,8 @@ class Centreline:
         )
 
 
-def _stations(length: float, spacing: float) -> np.ndarray:
-    return np.linspace(0.0, length, max(2, math.ceil(length / spacing) + 1))
+def _stations(length: float, spacing: float, what: str = "weld") -> np.ndarray:
+    return np.linspace(0.0, length, _count(what, length, spacing))
 
 
 @dataclass(frozen=True)
@@ -119,8 +182,8 @@ class CircumferentialWeld:
     l_start: float = 0.0
 
     def __post_init__(self) -> None:
-        _set(self, "z", real("circumferential weld z", self.z))
-        _set(self, "l_start", real("circumferential weld l_start", self.l_start))
+        _set(self, "z", real("circumferential weld z", self.z, within=POSITION))
+        _set(self, "l_start", real("circumferential weld l_start", self.l_start, within=POSITION))
 
     def centreline(self, pipe_radius: float, spacing: float) -> Centreline:
         u = _stations(2.0 * math.pi * check_radius(pipe_radius), spacing)
@@ -137,7 +200,8 @@ class LongitudinalWeld:
 
     def __post_init__(self) -> None:
         for name in ("l", "z_start", "z_end"):
-            _set(self, name, real(f"longitudinal weld {name}", getattr(self, name)))
+            value = real(f"longitudinal weld {name}", getattr(self, name), within=POSITION)
+            _set(self, name, value)
         if self.z_end <= self.z_start:
             raise ParameterError(
                 f"longitudinal weld z_end = {self.z_end!r} must exceed z_start = {self.z_start!r}"
@@ -171,12 +235,12 @@ class SaddleWeld:
     start_deg: float | None = None
 
     def __post_init__(self) -> None:
-        _set(self, "l", real("saddle weld l", self.l))
-        _set(self, "z", real("saddle weld z", self.z))
-        _set(self, "branch_radius", real("branch_radius", self.branch_radius, positive=True))
+        _set(self, "l", real("saddle weld l", self.l, within=POSITION))
+        _set(self, "z", real("saddle weld z", self.z, within=POSITION))
+        _set(self, "branch_radius", real("branch_radius", self.branch_radius, within=LENGTH))
         if self.start_deg is None:
             _set(self, "start_deg", 90.0 if self.z >= 0.0 else -90.0)
-        _set(self, "start_deg", real("saddle weld start_deg", self.start_deg))
+        _set(self, "start_deg", real("saddle weld start_deg", self.start_deg, within=DEGREES))
 
     def centreline(self, pipe_radius: float, spacing: float) -> Centreline:
         R = check_radius(pipe_radius)
@@ -219,13 +283,34 @@ class ScanPattern:
     def __post_init__(self) -> None:
         if self.kind not in PATTERNS:
             raise ParameterError(f"scan pattern {self.kind!r} is not one of {', '.join(PATTERNS)}")
-        _set(self, "band_width", real("band_width", self.band_width, non_negative=True))
-        _set(self, "step", real("step", self.step, non_negative=True))
+        for name in ("band_width", "step"):  # 0 (along) or a length
+            value = real(name, getattr(self, name), non_negative=True)
+            _set(self, name, value if value == 0.0 else real(name, value, within=LENGTH))
         if self.kind == "raster" and (self.band_width <= 0.0 or self.step <= 0.0):
             raise ParameterError(
                 f"a raster needs band_width > 0 and step > 0, got {self.band_width!r}, "
                 f"{self.step!r}"
             )
+
+
+def _approach_points(approach: object) -> tuple[tuple[float, float], ...]:
+    """Approach points (l, z) [m], each in :data:`robin_pin.checks.POSITION`, at most
+    :data:`MAX_APPROACH` of them."""
+    if isinstance(approach, str | bytes) or not isinstance(approach, Sequence | np.ndarray):
+        raise ParameterError(f"approach must be a sequence of (l, z), got {show(approach)}")
+    if len(approach) > MAX_APPROACH:
+        raise ParameterError(f"approach has {len(approach)} points; at most {MAX_APPROACH}")
+    points = []
+    for i, point in enumerate(approach):
+        if isinstance(point, str | bytes) or not isinstance(point, Sequence | np.ndarray):
+            raise ParameterError(f"approach[{i}] must be (l, z), got {show(point)}")
+        if len(point) != 2:
+            raise ParameterError(f"approach[{i}] must be (l, z), got {show(point)}")
+        l, z = (
+            real(f"approach[{i}].{n}", c, within=POSITION) for n, c in zip("lz", point, strict=True)
+        )
+        points.append((l, z))
+    return tuple(points)
 
 
 @dataclass(frozen=True)
@@ -253,18 +338,15 @@ class Weld:
             raise ParameterError(f"weld geometry must be a weld class, got {self.geometry!r}")
         if not isinstance(self.pattern, ScanPattern):
             raise ParameterError(f"weld pattern must be a ScanPattern, got {self.pattern!r}")
-        _set(self, "height", real("weld height", self.height))
-        _set(self, "heading", real("weld heading", self.heading))
-        _set(self, "standoff", real("weld standoff", self.standoff))
+        _set(self, "height", real("weld height", self.height, within=HEIGHT))
+        _set(self, "heading", real("weld heading", self.heading, within=ANGLE))
+        _set(self, "standoff", real("weld standoff", self.standoff, within=POSITION))
+        if not isinstance(self.reverse, bool | np.bool_):
+            raise ParameterError(f"weld reverse must be True or False, got {show(self.reverse)}")
         _set(self, "reverse", bool(self.reverse))
         if self.speed is not None:
-            _set(self, "speed", real("weld speed", self.speed, positive=True))
-        points = []
-        for i, point in enumerate(self.approach):
-            if len(point) != 2:
-                raise ParameterError(f"approach[{i}] must be (l, z), got {point!r}")
-            points.append((real(f"approach[{i}].l", point[0]), real(f"approach[{i}].z", point[1])))
-        _set(self, "approach", tuple(points))
+            _set(self, "speed", real("weld speed", self.speed, within=SPEED))
+        _set(self, "approach", _approach_points(self.approach))
 
     @property
     def kind(self) -> str:
@@ -323,8 +405,14 @@ class _Piece:
 
 
 def _line(a: np.ndarray, b: np.ndarray, spacing: float) -> np.ndarray:
-    n = max(2, math.ceil(float(np.linalg.norm(b - a)) / spacing) + 1)
+    n = _count("start-up move", float(np.linalg.norm(b - a)), spacing)
     return a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+
+
+def _raster_samples(length: float, pattern: ScanPattern, spacing: float) -> float:
+    """About how many samples the raster of a weld of ``length`` [m] has."""
+    strokes = math.floor(length / pattern.step) + 2
+    return strokes * (pattern.band_width / spacing + 3.0) + length / spacing
 
 
 def _pieces(weld: Weld, line: Centreline, spacing: float) -> list[_Piece]:
@@ -338,6 +426,13 @@ def _pieces(weld: Weld, line: Centreline, spacing: float) -> list[_Piece]:
     if pattern.kind == "along":
         l, z, alpha = offset_points(line.u, weld.standoff)
         return [_Piece(l, z, alpha, line.u.copy())]
+    total = _raster_samples(line.length, pattern, spacing)
+    if not total <= MAX_SAMPLES:
+        raise ParameterError(
+            f"raster: {line.length:.6g} m of weld in strokes step = {pattern.step!r} m apart "
+            f"over band_width = {pattern.band_width!r} m, sampled every spacing = {spacing!r} m, "
+            f"is {total:.3g} samples; at most {MAX_SAMPLES}"
+        )
     half = 0.5 * pattern.band_width
     offsets = (weld.standoff - half, weld.standoff + half)
     stations = np.arange(0.0, line.length, pattern.step)
@@ -399,7 +494,7 @@ def _arc(a, b, obstacle: CircularObstacle, clearance: float, spacing: float, rad
     dt = math.remainder(tb - ta, 2.0 * math.pi)
     da, db = float(np.hypot(*ra)), float(np.hypot(*rb))
     bulge = max(0.0, obstacle.radius + clearance - min(da, db))
-    n = max(3, math.ceil(abs(dt) * (obstacle.radius + clearance) / spacing) + 1)
+    n = max(3, _count("transit arc", abs(dt) * (obstacle.radius + clearance), spacing))
     w = np.linspace(0.0, 1.0, n)
     rho = da + (db - da) * w + bulge * np.sin(math.pi * w)
     theta = ta + dt * w
@@ -479,9 +574,13 @@ def plan_path(
     ``spacing`` [m] or less. Samples inside (or on) an inlet circle of ``obstacles`` are
     blocked (:attr:`WeldPath.blocked`): at the ends of the path they are dropped, in between
     bridged by a transit arc round the inlet, at least ``clearance`` [m] outside the circle
-    in its middle. ParameterError if the whole path is blocked."""
+    in its middle. ParameterError if the whole path is blocked, or if it would have more
+    than :data:`MAX_SAMPLES` samples."""
+    if not isinstance(weld, Weld):
+        raise ParameterError(f"weld must be a Weld, got {show(weld)}")
     radius = check_radius(pipe_radius)
-    spacing = real("spacing", spacing, positive=True)
+    spacing = real("spacing", spacing, within=SPACING)
+    clearance = real("clearance", clearance, within=DISTANCE)
     line = weld.geometry.centreline(radius, spacing)
     pieces = _pieces(weld, line, spacing)
     if weld.reverse:
@@ -512,15 +611,23 @@ def startup_path(
     linearly with the distance travelled, alpha the short way. Parts closer than
     ``clearance`` [m] to an inlet circle (less near the end points if they are closer) are
     bypassed on an arc ``clearance`` outside it. ``equivalent_length`` [m/rad] makes a pure
-    heading change a path of that length per radian (speed / alpha_rate)."""
+    heading change a path of that length per radian (speed / alpha_rate). ParameterError if
+    it would have more than :data:`MAX_SAMPLES` samples."""
     radius = check_radius(pipe_radius)
-    x_from = np.asarray(x_from, dtype=float)
-    x_to = np.asarray(x_to, dtype=float)
+    spacing = real("spacing", spacing, within=SPACING)
+    clearance = real("clearance", clearance, within=DISTANCE)
+    top = SPEED.upper / ANGULAR_SPEED.lower
+    equivalent_length = real(
+        "equivalent_length", equivalent_length, within=Range(0.0, top, "m/rad")
+    )
+    x_from, x_to = _pose("x_from", x_from), _pose("x_to", x_to)
     corners = [x_from[:2]]
-    for point in approach:
+    for point in _approach_points(approach):
         previous = corners[-1][0]
         corners.append(np.array([float(unwrap_l(point[0], previous, radius)), point[1]]))
     corners.append(x_to[:2])
+    travel = sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(corners))
+    _count("start-up move", travel, spacing)
     pieces = []
     for a, b in itertools.pairwise(corners):
         l, z = _line(a, b, spacing).T
@@ -548,6 +655,20 @@ def startup_path(
     return path
 
 
+def _pose(name: str, x: object) -> np.ndarray:
+    """A probe pose [l, z, h, alpha, ...] of finite values in range (l, z, h in POSITION)."""
+    try:
+        x = np.asarray(x, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"{name} must be 4 numbers [l, z, h, alpha], got {show(x)}") from None
+    if x.ndim != 1 or len(x) < 4:  # the task's tilt may follow
+        raise ParameterError(f"{name} must be 4 numbers [l, z, h, alpha], got {show(x)}")
+    for i, label in enumerate(("l", "z", "h")):
+        real(f"{name}.{label}", x[i], within=POSITION)
+    real(f"{name}.alpha", x[3], within=Range(-1e4, 1e4, "rad"))
+    return x
+
+
 # -- time law -------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class TimeLaw:
@@ -559,8 +680,10 @@ class TimeLaw:
     acceleration: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("speed", "alpha_rate", "acceleration"):
-            _set(self, name, real(name, getattr(self, name), positive=True))
+        for name, within in (
+            ("speed", SPEED), ("alpha_rate", ANGULAR_SPEED), ("acceleration", PATH_ACCELERATION),
+        ):  # fmt: skip
+            _set(self, name, real(name, getattr(self, name), within=within))
 
 
 def time_law(path: WeldPath, law: TimeLaw) -> np.ndarray:
@@ -604,7 +727,10 @@ class Tracking:
     ``clearance`` (T, 4) the 3D clearance [m] of the body groups (arm, holder, probe, the
     probe's contact with the pipe: :class:`robin_pin.safety_report.GroupClearance`) from every
     control step's safety layer (nan without one), ``safety_scale`` (T,) the share of the
-    motion it kept and ``safety_reason`` (T,) the pair that made it slow or halt ("" free).
+    motion it kept and ``safety_reason`` (T,) the pair that made it slow or halt ("" free);
+    ``cut_off`` why the trajectory was cut off before the end of its path ("" when it was
+    done): it was not done after ``max_stretch`` (:data:`MAX_STRETCH`) times its planned
+    duration.
     """
 
     times: np.ndarray
@@ -625,6 +751,7 @@ class Tracking:
     clearance: np.ndarray
     safety_scale: np.ndarray
     safety_reason: tuple[str, ...]
+    cut_off: str = ""
 
     @property
     def error(self) -> np.ndarray:
@@ -658,7 +785,7 @@ def follow(
     min_slowdown: float = 0.05,
     recovery: float = 1.0,
     lost_error: float = 1e-3,
-    max_stretch: float = 10.0,
+    max_stretch: float = MAX_STRETCH,
 ) -> Tracking:
     """Track ``path`` with its planned ``times`` (N,) [s] from configuration ``q`` with the
     controller's closed-loop following, one ``controller.step(q, xdot_d, dt, target=x_d)``
@@ -677,11 +804,33 @@ def follow(
     while the planned motion takes over half its share of some joint's limit, g drops by up
     to half, to leave the obstacle avoidance room; g recovers within ``recovery`` [s].
     Slowing down cannot bring back a path that is out of reach: with a position error above
-    ``lost_error`` [m] rules (2) and (3) are off, and the trajectory ends after
-    ``max_stretch`` times the planned duration (+ 1 s) even if the path is not done
-    (:attr:`Tracking.s` then ends short of it)."""
+    ``lost_error`` [m] rules (2) and (3) are off. The trajectory ends after ``max_stretch``
+    times the planned duration (at least one control period; rounded up to whole periods)
+    even if the path is not done: :attr:`Tracking.s` then ends short of it and
+    :attr:`Tracking.cut_off` says why. The plan may have at most :data:`MAX_PLANNED_STEPS`
+    control steps."""
     start = _time.perf_counter()
+    if not isinstance(path, WeldPath):
+        raise ParameterError(f"path must be a WeldPath, got {show(path)}")
+    dt = real("dt", dt, within=PERIOD)
+    joint_speed_share = real("joint_speed_share", joint_speed_share, positive=True, within=SHARE)
+    min_slowdown = real("min_slowdown", min_slowdown, positive=True, within=SHARE)
+    recovery = real("recovery", recovery, within=DURATION)
+    lost_error = real("lost_error", lost_error, positive=True, within=DISTANCE)
+    max_stretch = real("max_stretch", max_stretch, within=STRETCH)
+    start_time = real("start_time", start_time, non_negative=True)
+    times = np.asarray(times, dtype=float)
+    if times.shape != path.s.shape or not np.all(np.isfinite(times)) or np.any(np.diff(times) < 0):
+        raise ParameterError(
+            f"times must be {len(path)} finite non-decreasing planned times, one per path sample"
+        )
     duration = float(times[-1])
+    planned = duration / dt
+    if not planned <= MAX_PLANNED_STEPS:
+        raise ParameterError(
+            f"the planned {duration:.6g} s is {planned:.3g} control steps of dt = {dt!r} s; at "
+            f"most {MAX_PLANNED_STEPS}"
+        )
     tau, g = 0.0, 1.0
     # one row per control instant: q, qdot, target, achieved, s, step diagnostics, slowdown
     rows: list[tuple] = []
@@ -690,7 +839,8 @@ def follow(
         s = np.interp(t, times, path.s)
         return s, path.at(s)
 
-    limit = math.ceil((max_stretch * duration + 1.0) / dt)
+    # a plan shorter than a control period counts as one period
+    limit = math.ceil(max_stretch * max(planned, 1.0) - 1e-9)
     vmax = controller.velocity_limit
     threshold, max_damping = controller.damping_threshold, controller.max_damping
     layer = controller.safety_layer
@@ -735,6 +885,13 @@ def follow(
         else:
             g = min(1.0, g + dt / recovery)
         q = step.q
+    cut_off = ""
+    if tau < duration - 1e-12:
+        cut_off = (
+            f"{'the start-up move' if startup else 'the path'} was not done after "
+            f"{max_stretch:g} times its planned {duration:.3g} s ({len(rows)} steps of {dt:g} s): "
+            f"cut off at {float(np.interp(tau, times, path.s)):.4g} of {float(path.s[-1]):.4g} m"
+        )
     # the last row: where the trajectory ends, at rest
     end_s, end_x = target_at(np.array([min(tau, duration)]))
     previous = rows[-1][3] if rows else None
@@ -764,6 +921,7 @@ def follow(
         planned_duration=duration,
         wall_time=_time.perf_counter() - start,
         **safety_columns([row[11] for row in rows]),
+        cut_off=cut_off,
     )
 
 
@@ -794,6 +952,7 @@ def _concat(first: Tracking, second: Tracking) -> Tracking:
         safety_reason=first.safety_reason[: len(first.times) - 1] + second.safety_reason,
         planned_duration=first.planned_duration + second.planned_duration,
         wall_time=first.wall_time + second.wall_time,
+        cut_off="; ".join(reason for reason in (first.cut_off, second.cut_off) if reason),
     )
 
 
@@ -869,6 +1028,16 @@ def chain_clearances(
     points = point_coordinates(origins, pipe_radius)[..., :2]  # (T, P, 2)
     centres = np.array([[o.l, o.z] for o in obstacles])  # (m, 2)
     radii = np.array([o.radius for o in obstacles])
+    rows = max(1, _CHUNK // (len(obstacles) * P))  # bounded memory: rows at a time
+    parts = [
+        _chain_part(points[t : t + rows], centres, radii, pipe_radius) for t in range(0, T, rows)
+    ]
+    point, link, closest = (np.concatenate(c) for c in zip(*parts, strict=True))
+    return Clearances(frames, point, link, closest, height)
+
+
+def _chain_part(points: np.ndarray, centres: np.ndarray, radii: np.ndarray, pipe_radius: float):
+    """(point, link, closest obstacle) of :func:`chain_clearances` for rows ``points``."""
     rel = points[None] - centres[:, None, None, :]  # (m, T, P, 2) relative to each centre
     rel[..., 0] = wrap_l(rel[..., 0], pipe_radius)
     seg = np.diff(points, axis=1)  # (T, P - 1, 2), each link written from its start
@@ -881,8 +1050,7 @@ def chain_clearances(
     point = np.hypot(rel[..., 0], rel[..., 1]) - radii[:, None, None]  # (m, T, P)
     link = np.hypot(closest[..., 0], closest[..., 1]) - radii[:, None, None]
     per_obstacle = np.minimum(point.min(axis=2), link.min(axis=2))  # (m, T)
-    closest = np.argmin(per_obstacle, axis=0)
-    return Clearances(frames, point.min(axis=0), link.min(axis=0), closest, height)
+    return point.min(axis=0), link.min(axis=0), np.argmin(per_obstacle, axis=0)
 
 
 def _clearance_3d(robot: pin.RobotWrapper, pipe_radius, obstacles, qs) -> dict[str, Any]:
@@ -995,7 +1163,12 @@ def coverage(
     arm) also where the 3D safety layer held the robot off the path by an inlet (or by
     anything else), and beyond, when it stalled so; inspected elsewhere."""
     length = path.length
-    nb = max(1, math.ceil(length / resolution))
+    resolution = real("resolution", resolution, within=SPACING)
+    tolerance = real("tolerance", tolerance, positive=True, within=DISTANCE)
+    heading_tolerance = real(
+        "heading_tolerance", heading_tolerance, positive=True, within=HEADING_TOLERANCE
+    )
+    nb = max(1, _count("coverage", length, resolution) - 1)
     edges = np.linspace(0.0, length, nb + 1)
     state = np.full(nb, -1)
     rows = np.flatnonzero(tracking.phase == PHASES.index("inspect"))
@@ -1022,6 +1195,21 @@ def coverage(
 
 
 # -- inspection -----------------------------------------------------------------------------
+#: The range of each inspection setting (all > 0 but ``clearance_3d_period``, which may be 0).
+SETTINGS_RANGES: dict[str, Range] = {
+    "speed": SPEED,
+    "transit_speed": SPEED,
+    "alpha_rate": ANGULAR_SPEED,
+    "acceleration": PATH_ACCELERATION,
+    "spacing": SPACING,
+    "position_tolerance": DISTANCE,
+    "heading_tolerance": HEADING_TOLERANCE,
+    "bypass_clearance": DISTANCE,
+    "joint_speed_share": SHARE,
+    "clearance_3d_period": DURATION,
+}
+
+
 @dataclass(frozen=True)
 class InspectionSettings:
     """How welds are inspected: probe ``speed`` [m/s] on the weld (a weld's own speed
@@ -1044,25 +1232,11 @@ class InspectionSettings:
     clearance_3d_period: float = 0.2
 
     def __post_init__(self) -> None:
-        for name in (
-            "speed",
-            "transit_speed",
-            "alpha_rate",
-            "acceleration",
-            "spacing",
-            "position_tolerance",
-            "heading_tolerance",
-            "bypass_clearance",
-            "joint_speed_share",
-        ):
-            _set(self, name, real(name, getattr(self, name), positive=True))
-        if self.joint_speed_share > 1.0:
-            raise ParameterError(f"joint_speed_share must be <= 1, got {self.joint_speed_share!r}")
-        _set(
-            self,
-            "clearance_3d_period",
-            real("clearance_3d_period", self.clearance_3d_period, non_negative=True),
-        )
+        for name, within in SETTINGS_RANGES.items():
+            value = real(name, getattr(self, name), positive=name != "clearance_3d_period")
+            if name != "clearance_3d_period" or value != 0.0:  # 0: no 3D check
+                value = real(name, value, within=within)
+            _set(self, name, value)
 
 
 @dataclass(frozen=True)
@@ -1106,8 +1280,14 @@ def inspect_weld(
     """Inspect ``weld`` with the robot and controller of ``scenario`` (a
     :class:`robin_pin.Scenario`, developed-view mode), from configuration ``q`` (default the
     scenario's start): the start-up move to the start of the path, then the path; the
-    obstacle avoidance of the controller is on throughout."""
+    obstacle avoidance of the controller is on throughout. Each of the two is cut off if it
+    is not done after :data:`MAX_STRETCH` times its planned duration (reported); a plan of
+    more than :data:`MAX_PLANNED_STEPS` control steps is refused (ParameterError)."""
     settings = settings or InspectionSettings()
+    if not isinstance(weld, Weld):
+        raise ParameterError(f"weld must be a Weld, got {show(weld)}")
+    if not isinstance(settings, InspectionSettings):
+        raise ParameterError(f"settings must be InspectionSettings, got {show(settings)}")
     if scenario.mode != "developed_view":
         raise ScenarioError(
             f"{scenario.source}: weld inspection needs controller.mode 'developed_view'"
@@ -1137,19 +1317,19 @@ def inspect_weld(
         settings.transit_speed / settings.alpha_rate,
     )
     path = path.shifted(0.0, float(startup.x[-1, 3] - path.x[0, 3]))
+    startup_times, weld_times = time_law(startup, transit), time_law(path, law)
+    planned = float(startup_times[-1] + weld_times[-1])
+    if not planned / dt <= MAX_PLANNED_STEPS:
+        raise ParameterError(
+            f"weld {weld.name!r}: the plan is {planned:.6g} s (start-up {startup.s[-1]:.4g} m at "
+            f"{transit.speed!r} m/s, weld path {path.s[-1]:.4g} m at speed {law.speed!r} m/s), "
+            f"{planned / dt:.3g} control steps of dt = {dt!r} s; at most {MAX_PLANNED_STEPS}"
+        )
     controller.reset()
     share = settings.joint_speed_share
-    first = follow(
-        controller,
-        q,
-        startup,
-        time_law(startup, transit),
-        dt,
-        startup=True,
-        joint_speed_share=share,
-    )
+    first = follow(controller, q, startup, startup_times, dt, startup=True, joint_speed_share=share)
     second = follow(
-        controller, first.q[-1], path, time_law(path, law), dt,
+        controller, first.q[-1], path, weld_times, dt,
         start_time=float(first.times[-1]), joint_speed_share=share,
     )  # fmt: skip
     tracking = _concat(first, second)
@@ -1275,6 +1455,9 @@ def inspection_report(inspection: Inspection) -> dict[str, Any]:
             "control_period_s": float(tr.times[1] - tr.times[0]) if len(tr.times) > 1 else 0.0,
             "steps": len(tr.times),
             "wall_s": tr.wall_time,
+            "max_stretch": MAX_STRETCH,
+            "cut_off": bool(tr.cut_off),
+            "cut_off_reason": tr.cut_off,
         },
         "tracking_error": {
             "inspect": _errors(error[inspecting]),
@@ -1343,6 +1526,7 @@ def inspection_report(inspection: Inspection) -> dict[str, Any]:
         and not touches(GroupClearance(*body))
         and not report["joint_limits"]["crossed"]
         and fractions["inspected"] == 1.0
+        and not tr.cut_off
     )
     return report
 
@@ -1361,6 +1545,8 @@ def format_report(report: dict[str, Any]) -> str:
         f"{t['total_s']:.2f} s (planned {t['planned_s']:.2f} s; slowed {t['slowed_steps']} "
         f"steps; {t['steps']} steps computed in {t['wall_s']:.1f} s)",
     ]
+    if t.get("cut_off"):
+        lines.append(f"CUT OFF: {t['cut_off_reason']}")
     for phase in ("inspect", "startup"):
         e = report["tracking_error"][phase]
         if e:
@@ -1432,7 +1618,7 @@ def write_trajectory(inspection: Inspection, path: str | Path) -> None:
     and the developed-view ``clearance`` [m] of the chain."""
     tr = inspection.tracking
     names = inspection.joint_names
-    with open(path, "w", newline="") as handle:
+    with atomic_open(path, "w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
         writer.writerow(
             [
@@ -1491,6 +1677,23 @@ WELD_KEYS: dict[str, type | tuple[type, ...]] = {
     "speed": float,
     "approach": list,
 }
+#: The range of each number of a ``[[welds]]`` table (``band_width`` and ``step``: raster).
+WELD_RANGES: dict[str, Range] = {
+    "z": POSITION,
+    "l_start": POSITION,
+    "l": POSITION,
+    "z_start": POSITION,
+    "z_end": POSITION,
+    "branch_radius": LENGTH,
+    "start_deg": DEGREES,
+    "band_width": LENGTH,
+    "step": LENGTH,
+    "height": HEIGHT,
+    "heading_deg": DEGREES,
+    "standoff": POSITION,
+    "speed": SPEED,
+    "approach": POSITION,
+}
 #: Geometry keys of each kind: (required, optional).
 KIND_KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "circumferential": (("z",), ("l_start",)),
@@ -1523,6 +1726,12 @@ INSPECTION_KEYS: dict[str, type] = {
     "joint_speed_share": float,
     "clearance_3d_period": float,
 }
+#: The range of each number of the ``[inspection]`` table (all > 0 but
+#: ``clearance_3d_period``, which may also be 0: no 3D check).
+INSPECTION_RANGES: dict[str, Range] = {
+    **{k: v for k, v in SETTINGS_RANGES.items() if k != "heading_tolerance"},
+    "heading_tolerance_deg": HEADING_TOLERANCE_DEG,
+}
 
 
 @dataclass(frozen=True)
@@ -1547,13 +1756,22 @@ class WeldScenario:
 
 def _settings(source: str, raw: Any) -> InspectionSettings:
     if not isinstance(raw, dict):
-        raise ScenarioError(f"{source}: inspection must be a table, got {raw!r}")
+        raise ScenarioError(f"{source}: inspection must be a table, got {show(raw)}")
     unknown = sorted(set(raw) - set(INSPECTION_KEYS))
     if unknown:
         raise ScenarioError(
-            f"{source}: inspection: unknown key {unknown[0]!r}; valid: {', '.join(INSPECTION_KEYS)}"
+            f"{source}: inspection: unknown key {show(unknown[0])}; valid: "
+            f"{', '.join(INSPECTION_KEYS)}"
         )
-    values = {k: typed(source, f"inspection.{k}", v, INSPECTION_KEYS[k]) for k, v in raw.items()}
+    values = {}
+    for k, v in raw.items():
+        value = typed(
+            source, f"inspection.{k}", v, INSPECTION_KEYS[k], None, INSPECTION_RANGES[k],
+            zero=k == "clearance_3d_period",
+        )  # fmt: skip
+        if value == 0.0 and k != "clearance_3d_period":
+            raise ScenarioError(f"{source}: inspection.{k} must be > 0, got {value!r}")
+        values[k] = value
     if "heading_tolerance_deg" in values:
         values["heading_tolerance"] = math.radians(values.pop("heading_tolerance_deg"))
     try:
@@ -1571,7 +1789,8 @@ def _saddle_centre(where: str, v: dict[str, Any], obstacles) -> tuple[float, flo
         index = v["inlet"]
         if not 0 <= index < len(obstacles):
             raise ScenarioError(
-                f"{where}.inlet = {index} is not an obstacle index (0 .. {len(obstacles) - 1})"
+                f"{where}.inlet = {show(index)} is not an obstacle index "
+                f"(0 .. {len(obstacles) - 1})"
             )
         o = obstacles[index]
         return o.l, o.z, v.get("branch_radius", o.radius)
@@ -1586,26 +1805,28 @@ def _saddle_centre(where: str, v: dict[str, Any], obstacles) -> tuple[float, flo
 
 def _weld(source: str, key: str, table: Any, obstacles: Sequence[CircularObstacle]) -> Weld:
     if not isinstance(table, dict):
-        raise ScenarioError(f"{source}: {key} must be a table, got {table!r}")
+        raise ScenarioError(f"{source}: {key} must be a table, got {show(table)}")
     for name in ("name", "kind"):
         if name not in table:
             raise ScenarioError(f"{source}: {key}: missing key {name!r}")
     kind = typed(source, f"{key}.kind", table["kind"], str)
     if kind not in KINDS:
-        raise ScenarioError(f"{source}: {key}.kind {kind!r} is not one of {', '.join(KINDS)}")
+        raise ScenarioError(f"{source}: {key}.kind {show(kind)} is not one of {', '.join(KINDS)}")
     required, optional = KIND_KEYS[kind]
     allowed = (*COMMON_KEYS, *required, *optional)
     unknown = [k for k in table if k not in allowed]
     if unknown:
         raise ScenarioError(
-            f"{source}: {key}: unknown key {unknown[0]!r} for a {kind} weld; valid: "
+            f"{source}: {key}: unknown key {show(unknown[0])} for a {kind} weld; valid: "
             f"{', '.join(allowed)}"
         )
     for name in required:
         if name not in table:
             raise ScenarioError(f"{source}: {key}: missing key {name!r} (a {kind} weld needs it)")
     v = {
-        k: typed(source, f"{key}.{k}", x, WELD_KEYS[k]) for k, x in table.items() if k != "approach"
+        k: typed(source, f"{key}.{k}", x, WELD_KEYS[k], None, WELD_RANGES.get(k))
+        for k, x in table.items()
+        if k != "approach"
     }
     where = f"{source}: {key}"
     if kind == "circumferential":
@@ -1617,14 +1838,23 @@ def _weld(source: str, key: str, table: Any, obstacles: Sequence[CircularObstacl
     approach = []
     if "approach" in table:
         points = typed(source, f"{key}.approach", table["approach"], list, element=None)
+        if len(points) > MAX_APPROACH:
+            raise ScenarioError(
+                f"{source}: {key}.approach has {len(points)} points; at most {MAX_APPROACH}"
+            )
         for i, point in enumerate(points):
             name = f"{key}.approach[{i}]"
             if not isinstance(point, list) or len(point) != 2:
-                raise ScenarioError(f"{source}: {name} must be a pair [l, z], got {point!r}")
-            approach.append(tuple(typed(source, name, c, float) for c in point))
+                raise ScenarioError(f"{source}: {name} must be a pair [l, z], got {show(point)}")
+            approach.append(
+                tuple(
+                    typed(source, f"{name}[{k}]", c, float, None, POSITION)
+                    for k, c in enumerate(point)
+                )
+            )
     pattern = v.get("pattern", "along")
     if pattern not in PATTERNS:
-        raise ScenarioError(f"{where}.pattern {pattern!r} is not one of {', '.join(PATTERNS)}")
+        raise ScenarioError(f"{where}.pattern {show(pattern)} is not one of {', '.join(PATTERNS)}")
     if pattern == "raster":
         for name in ("band_width", "step"):
             if name not in v:
@@ -1653,6 +1883,52 @@ def load_weld_scenario(path: str | Path) -> WeldScenario:
     ``[[welds]]`` and ``[inspection]`` tables are checked here, everything else by
     :mod:`robin_pin.scenario`; ``[[script]]`` is optional (a one-step hold when absent)."""
     raw, source = read_scenario_file(path)
+    try:
+        return _load(raw, source)
+    except RecursionError:
+        raise ScenarioError(f"{source}: values nested too deeply") from None
+
+
+def _check_size(where: str, weld: Weld, scenario: Any, settings: InspectionSettings) -> None:
+    """Refuse a weld whose path would have more than :data:`MAX_SAMPLES` samples or whose
+    inspection more than :data:`MAX_PLANNED_STEPS` control steps (at least its path length
+    at its speed), before anything is sampled."""
+    R, spacing = scenario.pipe_radius, settings.spacing
+    geometry = weld.geometry
+    if isinstance(geometry, CircumferentialWeld):
+        length = 2.0 * math.pi * R
+    elif isinstance(geometry, LongitudinalWeld):
+        length = geometry.z_end - geometry.z_start
+    else:  # the saddle's perimeter: at most that of its bounding box
+        length = 4.0 * (
+            R * math.asin(min(1.0, geometry.branch_radius / R)) + geometry.branch_radius
+        )
+    travel = length
+    try:
+        if weld.pattern.kind == "raster":
+            samples = _raster_samples(length, weld.pattern, spacing)
+            travel += (math.floor(length / weld.pattern.step) + 2) * weld.pattern.band_width
+            if not samples <= MAX_SAMPLES:
+                raise ParameterError(
+                    f"raster: {length:.6g} m of weld in strokes step = {weld.pattern.step!r} m "
+                    f"apart over band_width = {weld.pattern.band_width!r} m, sampled every "
+                    f"spacing = {spacing!r} m, is {samples:.3g} samples; at most {MAX_SAMPLES}"
+                )
+        else:
+            _count("weld", length, spacing)
+    except ParameterError as error:
+        raise ScenarioError(f"{where}: {error}") from None
+    speed = weld.speed or settings.speed
+    steps = travel / speed / scenario.dt
+    if not steps <= MAX_PLANNED_STEPS:
+        raise ScenarioError(
+            f"{where}: {travel:.6g} m of path at speed {speed!r} m/s takes at least "
+            f"{travel / speed:.6g} s, {steps:.3g} control steps of dt = {scenario.dt!r} s; at "
+            f"most {MAX_PLANNED_STEPS}"
+        )
+
+
+def _load(raw: dict[str, Any], source: str) -> WeldScenario:
     if "welds" not in raw:
         raise ScenarioError(f"{source}: top level: missing key 'welds' ([[welds]] tables)")
     welds_raw = raw.pop("welds")
@@ -1673,6 +1949,8 @@ def load_weld_scenario(path: str | Path) -> WeldScenario:
     welds = tuple(
         _weld(source, f"welds[{i}]", table, scenario.obstacles) for i, table in enumerate(welds_raw)
     )
+    for i, weld in enumerate(welds):
+        _check_size(f"{source}: welds[{i}] ({weld.name!r})", weld, scenario, settings)
     names = [w.name for w in welds]
     for i, name in enumerate(names):
         if name in names[:i]:

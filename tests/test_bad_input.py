@@ -618,7 +618,7 @@ class _Faulty:
             if self.report is None:
                 raise RuntimeError("guard fault")
             return self.report
-        return GuardReport(1.0, "", math.inf, math.inf)
+        return GuardReport(1.0, math.inf, "")
 
 
 @pytest.mark.parametrize("report", [None, "bad", "nan"])
@@ -627,7 +627,7 @@ def test_a_step_that_raises_changes_no_state(full_robot, report):
     its twin that never had that step (the held reference did not move)."""
     from robin_pin.jog import GuardReport
 
-    bad = {None: None, "bad": object(), "nan": GuardReport(math.nan, "", 0.0, 0.0)}[report]
+    bad = {None: None, "bad": object(), "nan": GuardReport(math.nan, 0.0, "")}[report]
     faulty = robin_pin.JogController(full_robot, R, guard=_Faulty(6, bad))
     twin = robin_pin.JogController(full_robot, R, guard=_Faulty(0))
     rng = np.random.default_rng(6)
@@ -645,19 +645,22 @@ def test_a_step_that_raises_changes_no_state(full_robot, report):
 
 
 def test_a_raising_step_with_a_new_start_does_not_reset(full_robot):
-    """q 0.5e-9 past a limit (clipped, a new start) with an overflowing target raises, and
-    the controller is not reset: its next steps equal a twin's."""
+    """q 0.5e-9 past a limit (clipped; far from the last step: a new start, which resets)
+    with an overflowing target raises, and the controller is not reset: its next steps
+    equal a twin's."""
     faulty, twin = (robin_pin.JogController(full_robot, R) for _ in range(2))
     q = full_robot.q0.copy()
-    xdot = np.array([0.02, 0.01, 0.0, 0.0, 0.0])
-    for ctrl in (faulty, twin):
-        ctrl.step(q, xdot, 0.01)
+    xdot = np.array([0.1, 0.05, 0.0, 0.3, 0.0])
+    for _ in range(10):  # moving fast: the next steps are acceleration-limited
+        a, b = faulty.step(q, xdot, 0.01), twin.step(q, xdot, 0.01)
+        q = a.q
     far = q.copy()
     far[1] = faulty.upper[1] + 0.5e-9
+    assert far[1] - q[1] > 0.1  # a jump: a new start
     with pytest.raises(robin_pin.ConfigurationError, match="overflows"):
         faulty.step(far, xdot, 0.01, target=np.full(5, 1e308))
-    for _ in range(5):
-        a, b = faulty.step(q, xdot, 0.01), twin.step(q, xdot, 0.01)
+    for _ in range(5):  # stopping: braked from the velocity the robot has, not from rest
+        a, b = faulty.step(q, np.zeros(5), 0.01), twin.step(q, np.zeros(5), 0.01)
         np.testing.assert_array_equal(a.q, b.q)
         q = a.q
 

@@ -305,7 +305,12 @@ SCENE_ERRORS = {
     "nan": (BOX.replace("[0.0, 0.5, 1.0]", "[0.0, nan, 1.0]"), r"scene\[0\].center\[1\] must be"),
     "inf": (CYLINDER.replace("length = 2.0", "length = inf"), r"scene\[0\].length must be finite"),
     "2 values": (BOX.replace("[0.0, 0.5, 1.0]", "[0.0, 0.5]"), r"scene\[0\].center must have 3"),
-    "negative size": (BOX.replace("0.2, 0.05", "-0.2, 0.05"), r"scene\[0\]: box size must be"),
+    "negative size": (
+        BOX.replace("0.2, 0.05", "-0.2, 0.05"),
+        r"scene\[0\]: box size\[1\] = -0.2 is outside its range",
+    ),
+    "huge size": (BOX.replace("0.2, 0.05", "1e300, 0.05"), r"scene\[0\]: box size\[1\]"),
+    "400 digits": (CYLINDER.replace("length = 2.0", "length = " + "9" * 400), r"scene\[0\].length"),
     "zero radius": (
         CYLINDER.replace("radius = 0.1", "radius = 0.0"),
         r"scene\[0\]: cylinder radius",
@@ -350,8 +355,10 @@ def test_obstacle_height(tmp_path):
 @pytest.mark.parametrize(
     ("height", "match"),
     [
-        ("0.0", r"obstacles\[0\]: obstacle height must be finite and > 0"),
-        ("-1.0", r"obstacles\[0\]: obstacle height must be finite and > 0"),
+        ("0.0", r"obstacles\[0\]: obstacle height = 0.0 is outside its range"),
+        ("-1.0", r"obstacles\[0\]: obstacle height = -1.0 is outside its range"),
+        ("1e400", r"obstacles\[0\].height must be finite"),
+        ("1" * 400, r"obstacles\[0\].height = 1{10}.* is outside its range \[0.001, 10\] m"),
         ("nan", r"obstacles\[0\].height must be finite"),
         ('"tall"', r"obstacles\[0\].height must be float"),
         ("true", r"obstacles\[0\].height must be float"),

@@ -172,6 +172,7 @@ def test_weld_followed_within_tolerance_clear_of_inlets_and_limits(inspected, na
     report = inspection_report(inspection)
     assert report["ok"] and report["coverage"]["inspected_fraction"] == 1.0
     assert report["tolerance"]["met"] and not report["joint_limits"]["crossed"]
+    assert not report["time"]["cut_off"] and report["time"]["cut_off_reason"] == ""
     json.dumps(report)  # JSON-ready
     if report["clearance"]["3d"].get("available"):
         assert report["clearance"]["3d"]["min_inlet_m"] > 0.0
