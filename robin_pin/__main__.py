@@ -1,5 +1,6 @@
 """Command line: ``python -m robin_pin urdf [--variant V] [--L1 0.3 ...]`` prints the URDF;
-``srdf`` the SRDF; ``ranges`` the accepted ranges of the settings (``docs/ranges.md``)."""
+``srdf`` the SRDF; ``ranges`` the accepted ranges of the settings (``docs/ranges.md``);
+``kernels`` drops numba's cached kernels when the sources changed (after an edit)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import sys
 from robin_pin.checks import ranges_table
 from robin_pin.description import LENGTHS, LIMITS, VARIANTS, srdf_string, urdf_string
 from robin_pin.exceptions import RobinError
+from robin_pin.kernel_cache import drop_stale_kernels
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -21,9 +23,13 @@ def main(argv: list[str] | None = None) -> int:
         for param in ("pipe_radius", *LENGTHS, *LIMITS):
             sub.add_argument(f"--{param}", type=float, metavar="VALUE")
     commands.add_parser("ranges", help="print the accepted ranges of the settings (Markdown)")
+    commands.add_parser("kernels", help="drop the cached kernels if the sources changed")
     args = parser.parse_args(argv)
     if args.command == "ranges":
         print(ranges_table())
+        return 0
+    if args.command == "kernels":
+        print("dropped stale kernels" if drop_stale_kernels() else "kernels up to date")
         return 0
     params = {
         key: value

@@ -12,7 +12,7 @@ kernel in ``jog.py`` that calls it would run the old code. :func:`drop_stale_ker
 the cache files next to the sources when any source of the package differs from the one
 they were compiled from. Importing robin_pin never calls it (import writes and deletes
 nothing); the test suite does at its start (``tests/conftest.py``), and so does ``python -m
-robin_pin.kernel_cache`` after an edit. An installed package never changes. Caches elsewhere
+robin_pin kernels`` after an edit. An installed package never changes. Caches elsewhere
 (``NUMBA_CACHE_DIR``) are not touched: clear them after editing a kernel.
 """
 
@@ -68,7 +68,3 @@ def drop_stale_kernels() -> bool:
     except OSError:
         return False
     return dropped
-
-
-if __name__ == "__main__":
-    print("dropped stale kernels" if drop_stale_kernels() else "kernels up to date")
