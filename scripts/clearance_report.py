@@ -23,11 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from robin_pin import inlet as inlet_math
-from robin_pin.checks import LENGTH, Range
+from robin_pin.checks import LENGTH
 from robin_pin.clearance import (
     DEFAULT_INLET_HEIGHT,
     DEFAULT_PIPE_LENGTH,
     PIPE,
+    PIPE_LENGTH,
     ClearanceModel,
     ClearanceTrace,
     Environment,
@@ -48,8 +49,6 @@ from robin_pin.scenario import Scenario, load_scenario
 OUT_FILES = ("trajectory.csv", "clearance.csv", "report.txt")
 #: --inlet-height: the branch pipes' height above the surface, a length (1 mm to 10 m).
 INLET_HEIGHT = LENGTH
-#: --pipe-length: the main pipe, centred on z = 0, reaches positions along it within 1 km.
-PIPE_LENGTH = Range(LENGTH.lower, 2e3, "m")
 
 
 @dataclass(frozen=True)
