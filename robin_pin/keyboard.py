@@ -19,18 +19,24 @@ bytes into key names, :class:`Keyboard` key events into the current command,
 :class:`JogSession` runs the three controllers of the report on one robot state and
 records what was run, :class:`ScriptPlayer` plays a scenario's JOG script the same way.
 :func:`run_keyboard` and :func:`play_live` are the real-time loops; :func:`cbreak` puts a
-terminal in the mode they need and restores it on exit, exceptions and Ctrl-C included.
+terminal in the mode they need and restores it on exit, exceptions, Ctrl-C and Ctrl-\\
+included (Ctrl-\\, SIGQUIT, raises KeyboardInterrupt there instead of ending the process
+at once). The loops never wait for the browser view: a keyboard JOG whose view is gone
+stops (:class:`ViewLostError`), a script goes on without it.
 """
 
 from __future__ import annotations
 
 import contextlib
 import math
+import numbers
 import os
 import re
 import select
 import shutil
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -39,6 +45,7 @@ from typing import TextIO
 import numpy as np
 import pinocchio as pin
 
+from robin_pin.checks import Range, real
 from robin_pin.description import load
 from robin_pin.developed_view import REPORT_COORDINATES
 from robin_pin.exceptions import ParameterError, RobinError, ScenarioError
@@ -74,6 +81,7 @@ __all__ = [
     "Recorder",
     "ScriptPlayer",
     "Status",
+    "ViewLostError",
     "cbreak",
     "help_text",
     "parse_status",
@@ -87,6 +95,20 @@ KEY_DELAY = 0.6
 KEY_TIMEOUT = 0.1
 #: Speed factors selectable with + and - (the axes' speeds are given at factor 1).
 SPEEDS: tuple[float, ...] = (0.1, 0.25, 0.5, 1.0, 2.0)
+#: Accepted key_delay and key_timeout [s].
+KEY_TIME = Range(1e-3, 5.0, "s")
+
+
+class ViewLostError(RobinError, RuntimeError):
+    """The browser view of a keyboard JOG is gone (its server ended or stopped answering):
+    the JOG stops with it, so that the operator does not jog blind."""
+
+
+def _time(t: object) -> float:
+    """A key event time [s]: a finite real number, else a ParameterError."""
+    if isinstance(t, bool) or not isinstance(t, numbers.Real) or not math.isfinite(t):
+        raise ParameterError(f"a key time must be a finite number of seconds, got {t!r}")
+    return float(t)
 
 
 # --------------------------------------------------------------------------- key maps
@@ -194,7 +216,7 @@ ACTION_HELP: tuple[tuple[str, str], ...] = (
     ("0", "reset to start"),
     ("1 2 3 m", "mode: developed view, alternative, conventional, next"),
     ("?", "help"),
-    ("x", "quit (also Ctrl-D, Ctrl-C)"),
+    ("x", "quit (also Ctrl-D, Ctrl-C, Ctrl-\\)"),
 )
 _KEY_NAMES = {"right": "->", "left": "<-", "up": "^", "down": "v", " ": "space"}
 
@@ -287,16 +309,15 @@ class Keyboard:
         key_timeout: float = KEY_TIMEOUT,
         speed: float = 1.0,
     ) -> None:
-        if mode not in MODES:
+        if not isinstance(mode, str) or mode not in MODES:
             raise ParameterError(f"unknown mode {mode!r}; modes: {', '.join(MODES)}")
-        for name, value in (("key_delay", key_delay), ("key_timeout", key_timeout)):
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
+        key_delay = real("key_delay", key_delay, within=KEY_TIME)
+        key_timeout = real("key_timeout", key_timeout, within=KEY_TIME)
         if key_timeout > key_delay:
             raise ParameterError(
                 f"key_timeout ({key_timeout!r} s) must not exceed key_delay ({key_delay!r} s)"
             )
-        if speed not in SPEEDS:
+        if isinstance(speed, bool) or speed not in SPEEDS:
             raise ParameterError(f"speed must be one of {SPEEDS}, got {speed!r}")
         self.key_delay = float(key_delay)
         self.key_timeout = float(key_timeout)
@@ -310,7 +331,7 @@ class Keyboard:
 
     @mode.setter
     def mode(self, mode: str) -> None:
-        if mode not in MODES:
+        if not isinstance(mode, str) or mode not in MODES:
             raise ParameterError(f"unknown mode {mode!r}; modes: {', '.join(MODES)}")
         self._mode = mode
         self._keys = MODES[mode]
@@ -335,6 +356,9 @@ class Keyboard:
         the action of a common key (``quit``, ``stop``, ``speed``, ``null_space``,
         ``reset``, ``mode``, ``help``) or None for a key without meaning here. ``mode`` and
         ``speed`` are applied to this keyboard already, ``stop`` too."""
+        t = _time(t)
+        if not isinstance(key, str):
+            raise ParameterError(f"a key must be a key name (str), got {key!r}")
         if key in self._bindings:
             deadline = self._held.get(key)
             if deadline is not None and t <= deadline:  # an auto-repeat of a held key
@@ -365,7 +389,7 @@ class Keyboard:
 
     def held(self, t: float) -> tuple[str, ...]:
         """The motion keys held at time ``t``."""
-        self._expire(t)
+        self._expire(_time(t))
         return tuple(self._held)
 
     def next_deadline(self) -> float | None:
@@ -427,6 +451,8 @@ class Status:
     def line(self, width: int | None = None) -> str:
         """The status as one line of at most ``width`` characters: the last fields (speed,
         null-space, jogged axes, limits) are left out whole when it is too narrow."""
+        if width is not None and (isinstance(width, bool) or not isinstance(width, int)):
+            raise ParameterError(f"width must be an integer number of characters, got {width!r}")
         l, z, h, alpha = self.coordinates
         safety = _safety_fields(self.safety) if self.guard is None else []
         ns = "-" if self.null_space is None else ("on" if self.null_space else "off")
@@ -732,7 +758,7 @@ class JogSession:
     def set_mode(self, mode: str) -> None:
         """Switch to ``mode`` (``developed_view``, ``alternative``, ``conventional``) at the
         current pose; the new controller holds where the robot is."""
-        if mode not in MODES:
+        if not isinstance(mode, str) or mode not in MODES:
             raise ParameterError(f"unknown mode {mode!r}; modes: {', '.join(MODES)}")
         if mode == "alternative":
             self._mount_alternative()
@@ -868,7 +894,8 @@ class ScriptPlayer:
         if self.index:
             labels = [label.split(".")[-1] for label in self.controller.labels]
             xdot = self.commands[self.index - 1]
-            signs = zip(labels, xdot, strict=True)
+            # a script of the report's four coordinates leaves the tilt (held) out
+            signs = zip(labels[: len(xdot)], xdot, strict=True)
             jog = "".join(f"{'+' if v > 0 else '-'}{k}" for k, v in signs if v) or "-"
         previous = self.recorder.rows[-1][2] if self.recorder.rows else None
         mode = MODES[self.scenario.mode].tag
@@ -883,12 +910,42 @@ class ScriptPlayer:
 # --------------------------------------------------------------------------- terminal
 
 
+def _quit_signal(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt("Ctrl-\\ (SIGQUIT)")
+
+
+@contextlib.contextmanager
+def _quit_interrupts() -> Iterator[None]:
+    """SIGQUIT (Ctrl-\\) raises KeyboardInterrupt, as Ctrl-C does, instead of ending the
+    process at once with the terminal left without echo: in the main thread, unless the
+    program handles SIGQUIT itself."""
+    sigquit = getattr(signal, "SIGQUIT", None)
+    if sigquit is None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.getsignal(sigquit)
+    if previous != signal.SIG_DFL:
+        yield
+        return
+    signal.signal(sigquit, _quit_signal)
+    try:
+        yield
+    finally:
+        signal.signal(sigquit, previous)
+
+
 @contextlib.contextmanager
 def cbreak(fd: int, out: TextIO | None = None) -> Iterator[None]:
-    """The terminal ``fd`` without line buffering nor echo (signals kept: Ctrl-C raises
-    KeyboardInterrupt), the cursor hidden on ``out``; everything restored on exit."""
+    """The terminal ``fd`` without line buffering nor echo (signals kept: Ctrl-C and Ctrl-\\
+    raise KeyboardInterrupt), the cursor hidden on ``out``; everything restored on exit."""
     import termios  # POSIX only: the rest of this module works without a terminal
 
+    with _quit_interrupts(), _raw(termios, fd, out):
+        yield
+
+
+@contextlib.contextmanager
+def _raw(termios, fd: int, out: TextIO | None) -> Iterator[None]:
     saved = termios.tcgetattr(fd)
     mode = termios.tcgetattr(fd)
     mode[3] &= ~(termios.ICANON | termios.ECHO)
@@ -901,11 +958,26 @@ def cbreak(fd: int, out: TextIO | None = None) -> Iterator[None]:
     try:
         yield
     finally:
-        with contextlib.suppress(termios.error, OSError):  # e.g. the terminal hung up
-            termios.tcsetattr(fd, termios.TCSADRAIN, saved)
+        with _interrupts_deferred(), contextlib.suppress(termios.error, OSError):
+            termios.tcsetattr(fd, termios.TCSADRAIN, saved)  # (the terminal may be gone)
             if out is not None:
                 out.write("\x1b[?25h\n")
                 out.flush()
+
+
+@contextlib.contextmanager
+def _interrupts_deferred() -> Iterator[None]:
+    """Ctrl-C and Ctrl-\\ held back until the block is done (the terminal restored)."""
+    names = ("SIGINT", "SIGQUIT", "SIGTERM", "SIGHUP")
+    signals = {getattr(signal, name) for name in names if hasattr(signal, name)}
+    if not hasattr(signal, "pthread_sigmask") or not signals:
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 class _Screen:
@@ -949,8 +1021,10 @@ def run_keyboard(
     """Jog ``session`` from the keyboard on terminal ``fd`` (default stdin) in real time
     until a quit key or end of input; returns ``"quit"`` or ``"eof"``. The status line goes
     to ``out`` (default stdout); ``viewer`` (a :class:`~robin_pin.viewer.RobinViewer`)
-    is redrawn at 25 Hz. Control steps of ``session.dt`` follow the wall clock.
-    KeyboardInterrupt propagates after the terminal is restored."""
+    is redrawn at 25 Hz, without waiting for its server. Control steps of ``session.dt``
+    follow the wall clock. When the viewer's view is gone (its server ended or stopped
+    answering) the JOG stops: :class:`ViewLostError` says why. KeyboardInterrupt (Ctrl-C,
+    Ctrl-\\) and ViewLostError propagate after the terminal is restored."""
     fd = sys.stdin.fileno() if fd is None else fd
     out = sys.stdout if out is None else out
     screen = _Screen(out)
@@ -1009,17 +1083,25 @@ def run_keyboard(
                 screen.status(session.status(keyboard, now))
                 last_status, last_jog = now, jog
             if viewer is not None and now - last_display >= DISPLAY_PERIOD:
-                viewer = _display(viewer, session.q, screen)
                 last_display = now
+                try:
+                    viewer.display(session.q)
+                except RobinError as error:  # no jogging blind: stop, and say why
+                    keyboard.release_all()
+                    raise ViewLostError(
+                        f"the browser view is gone ({error}): the keyboard JOG stopped, "
+                        "not to jog blind"
+                    ) from None
 
 
 def _display(viewer, q: np.ndarray, screen: _Screen | None):
-    """Draw ``q``; on a viewer error say so and return None (the JOG goes on headless)."""
+    """Draw ``q``; on a viewer error say so (once: the viewer is dropped) and return None,
+    the script going on without the view."""
     try:
         viewer.display(q)
     except RobinError as error:
         if screen is not None:
-            screen.message(f"viewer stopped: {error}")
+            screen.message(f"the browser view is gone ({error}); the script goes on without it")
         return None
     return viewer
 
@@ -1032,7 +1114,8 @@ def play_live(
     clock: Callable[[], float] = time.monotonic,
 ) -> Run:
     """Play the script in real time, the status line on ``out`` and ``viewer`` redrawn at
-    25 Hz; returns the run."""
+    25 Hz (without waiting for its server); returns the run. When the view is gone, the
+    script goes on without it, after one message."""
     out = sys.stdout if out is None else out
     screen = _Screen(out)
     t0 = clock()

@@ -17,21 +17,30 @@ of the orbit camera. Lengths are in metres, angles in radians.
 
 The web server is meshcat's own ZMQ/websocket bridge, run in a child process that binds
 both of its sockets to a loopback address only (meshcat 0.3's ``meshcat-server`` listens on
-all interfaces). The child ends when :meth:`MeshcatServer.close` is called, at interpreter
-exit, or when this process dies (it watches its stdin pipe).
+all interfaces). It answers only requests that carry a random key it gives its parent, and
+web requests for its own loopback host and port (others get 403): another local process
+cannot jam it, nor a web page reach it through DNS rebinding. The child ends when
+:meth:`MeshcatServer.close` is called, at interpreter exit, or when this process dies (it
+watches its stdin pipe).
+
+The JOG loop never waits for the server: :meth:`RobinViewer.display` hands its frame to a
+sender thread (a queue of one frame: while the server is busy, newer frames replace the
+pending one) and returns. A server that ended or did not answer within the viewer's
+``timeout`` (2 s) ends the live view once and for all; :attr:`RobinViewer.error` says why,
+and :meth:`~RobinViewer.display` raises it from then on.
 """
 
 from __future__ import annotations
 
 import atexit
 import contextlib
-import io
 import ipaddress
 import math
 import os
 import selectors
 import subprocess
 import sys
+import threading
 import time
 import warnings
 import webbrowser
@@ -41,6 +50,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+import umsgpack
 import zmq
 
 with warnings.catch_warnings():  # meshcat 0.3 imports the deprecated zmq.eventloop.ioloop
@@ -50,7 +60,7 @@ with warnings.catch_warnings():  # meshcat 0.3 imports the deprecated zmq.eventl
     from meshcat.animation import Animation
     from pinocchio.visualize import MeshcatVisualizer
 
-from robin_pin.checks import real
+from robin_pin.checks import LENGTH, PERIOD, POSITION, Range, real
 from robin_pin.description import default_parameters
 from robin_pin.developed_view import check_radius, developed_view, point_coordinates, wrap_l
 from robin_pin.exceptions import ConfigurationError, ParameterError, RobinError, SingularityError
@@ -90,37 +100,156 @@ class ViewerError(RobinError, RuntimeError):
     """The MeshCat server could not be started, or stopped answering."""
 
 
+#: Heights and gaps drawn (h*, the developed view's distance from the pipe): 0 to 10 m.
+GAP = Range(0.0, LENGTH.upper, "m")
+#: Probe positions kept in the trail.
+TRAIL = Range(2, 100_000, "")
+#: Repetitions of an animation.
+REPETITIONS = Range(1, 1_000_000, "")
+
+
+def _integer(name: str, value: object, within: Range) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ParameterError(f"{name} must be an integer, got {value!r}")
+    if not within.lower <= value <= within.upper:
+        raise ParameterError(f"{name} = {value!r} is outside its range {within}")
+    return int(value)
+
+
 # --------------------------------------------------------------------------- server
+
+#: How long [s] the server may take to answer one frame of the live view (``display``)
+#: before the view counts as gone; loading a scene, an animation or the page may take
+#: :data:`SLOW_FACTOR` times as long.
+ANSWER_TIMEOUT = 2.0
+SLOW_FACTOR = 10.0
+#: Accepted answer timeouts [s].
+ANSWER = Range(0.05, 60.0, "s")
+#: Accepted start-up timeouts of the server [s].
+STARTUP = Range(0.1, 600.0, "s")
+#: The largest ZMQ message part the server takes [bytes] (a bigger one disconnects its
+#: sender); an animation of a 10 min run is about 150 MB.
+MAX_MESSAGE = 1 << 30
 
 # Run in the child with ``python -c`` (so that it imports meshcat's server alone, not
 # pinocchio). It subclasses meshcat 0.3's bridge without calling its __init__, which would
 # listen on all interfaces, binds the ZMQ and HTTP sockets to ``host`` on free ports, sends
 # the animations after the objects they animate (meshcat sends the root node's animation
 # first, so a page opened later binds it to empty groups), and ends at EOF on stdin.
+#
+# What it accepts: on ZMQ (a ROUTER socket, so that no peer can make it wait for another)
+# only requests [token, command, ...] from a REQ socket that carry the random token it
+# printed on its stdout (read by its parent only), and of these only meshcat's scene
+# commands, "batch" (several of them in one request, one answer), "url" and "get_scene";
+# anything else (another process's capture_image, garbage, random bytes) is dropped
+# unanswered. Over HTTP and the websocket: only requests whose Host header names a
+# loopback address with the server's port (no DNS rebinding), else 403; and no images
+# from the page (never asked for).
 _SERVER_SOURCE = r'''
-import asyncio, base64, os, sys
+import asyncio, base64, hmac, os, sys
 
-def main(host):
-    import tornado.httpserver, tornado.ioloop, tornado.netutil, zmq
+def main(host, max_message):
+    import tornado.httpserver, tornado.ioloop, tornado.netutil, tornado.web, zmq
+    from zmq.eventloop.zmqstream import ZMQStream
     from meshcat.servers.tree import SceneTree, walk
-    from meshcat.servers.zmqserver import VIEWER_ROOT, ZMQWebSocketBridge
+    from meshcat.servers.zmqserver import MESHCAT_COMMANDS, VIEWER_ROOT, ZMQWebSocketBridge
+
+    token = os.urandom(32).hex().encode()
+    commands = {c.encode() for c in MESHCAT_COMMANDS}
+
+    class Answer:
+        """Stands in for the REP socket while meshcat's handler runs: keeps its answer."""
+        data = b"error: no answer"
+
+        def send(self, data):
+            self.data = data
 
     class LoopbackBridge(ZMQWebSocketBridge):
         def __init__(self):
             self.host = host
             self.websocket_pool = set()
             self.tree = SceneTree()
-            self.app = self.make_app()
             self.ioloop = tornado.ioloop.IOLoop.current()
-            self.zmq_socket, self.zmq_stream, _ = self.setup_zmq("tcp://%s:*" % host)
-            self.zmq_url = self.zmq_socket.getsockopt_string(zmq.LAST_ENDPOINT)
             sockets = tornado.netutil.bind_sockets(0, address=host)
+            self.fileserver_port = sockets[0].getsockname()[1]
+            self.app = self.make_app()
             self.http_server = tornado.httpserver.HTTPServer(self.app)
             self.http_server.add_sockets(sockets)
-            self.fileserver_port = sockets[0].getsockname()[1]
             self.web_url = "http://%s:%d/static/" % (host, self.fileserver_port)
+            self.zmq_socket, self.zmq_stream, _ = self.setup_zmq("tcp://%s:*" % host)
+            self.zmq_url = self.zmq_socket.getsockopt_string(zmq.LAST_ENDPOINT)
 
-        def commands(self):
+        # ---- HTTP: only our own Host headers
+        def make_app(self):
+            app = super().make_app()
+            names = {host, "127.0.0.1", "localhost", "[::1]"}
+            allowed = {"%s:%d" % (name, self.fileserver_port) for name in names}
+            find_handler = app.find_handler
+
+            def guarded(request, **kwargs):
+                if request.headers.get("Host", "").strip().lower() not in allowed:
+                    return app.get_handler_delegate(
+                        request, tornado.web.ErrorHandler, {"status_code": 403}
+                    )
+                return find_handler(request, **kwargs)
+
+            app.find_handler = guarded
+            return app
+
+        def send_image(self, data):
+            pass  # images are never asked for: one from the page is dropped
+
+        # ---- ZMQ: only our own requests
+        def setup_zmq(self, url):
+            socket = self.context.socket(zmq.ROUTER)
+            socket.setsockopt(zmq.LINGER, 0)
+            socket.setsockopt(zmq.MAXMSGSIZE, max_message)
+            socket.bind(url)
+            stream = ZMQStream(socket)
+            stream.on_recv(self.handle_zmq)
+            return socket, stream, url
+
+        def handle_zmq(self, frames):
+            # a REQ peer's request arrives as [peer, b"", token, command, ...]
+            if len(frames) < 4 or frames[1] != b"" or not hmac.compare_digest(frames[2], token):
+                return  # not ours: dropped, and nobody waits for an answer
+            try:
+                answer = self.answer(frames[3:])
+            except Exception as error:  # a bad request of ours: say so, stay up
+                answer = ("error: %s: %s" % (type(error).__name__, error)).encode()
+            self.zmq_socket.send_multipart([frames[0], b"", answer])
+
+        def answer(self, request):
+            command = request[0]
+            if command == b"batch":
+                parts = request[1:]
+                if len(parts) % 3:
+                    return b"error: a batch holds (command, path, data) triples"
+                for i in range(0, len(parts), 3):
+                    answer = self.command(parts[i : i + 3])
+                    if answer != b"ok":
+                        return answer
+                return b"ok"
+            if command == b"get_scene" and len(request) == 1:
+                return self.static_html().encode("utf-8")
+            if command == b"url" and len(request) == 1:
+                return self.web_url.encode("utf-8")
+            return self.command(request)
+
+        def command(self, frames):
+            """One of meshcat's scene commands, run by meshcat's own handler."""
+            if len(frames) != 3 or frames[0] not in commands:
+                return b"error: refused"
+            answer, socket = Answer(), self.zmq_socket
+            self.zmq_socket = answer
+            try:
+                ZMQWebSocketBridge.handle_zmq(self, frames)
+            finally:
+                self.zmq_socket = socket
+            return answer.data
+
+        # ---- the scene
+        def scene_commands(self):
             first, last = [], []
             for node in walk(self.tree):
                 if node.object is not None:
@@ -133,25 +262,22 @@ def main(host):
             return first + last
 
         def send_scene(self, websocket):
-            for data in self.commands():
+            for data in self.scene_commands():
                 websocket.write_message(data, binary=True)
 
         def static_html(self):
             with open(os.path.join(VIEWER_ROOT, "main.min.js")) as f:
                 script = f.read()
-            payload = ",\n".join('"%s"' % base64.b64encode(c).decode() for c in self.commands())
+            payload = ",\n".join(
+                '"%s"' % base64.b64encode(c).decode() for c in self.scene_commands()
+            )
             return HTML % (script, payload)
-
-        def handle_zmq(self, frames):
-            if frames[0] == b"get_scene":
-                self.zmq_socket.send(self.static_html().encode("utf-8"))
-            else:
-                super().handle_zmq(frames)
 
     async def run():
         bridge = LoopbackBridge()
         print("zmq_url=" + bridge.zmq_url, flush=True)
         print("web_url=" + bridge.web_url, flush=True)
+        print("token=" + token.decode(), flush=True)
         null = os.open(os.devnull, os.O_WRONLY)
         os.dup2(null, 1)
         os.dup2(null, 2)
@@ -193,19 +319,24 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 </html>
 """
 
-main(sys.argv[1])
+main(sys.argv[1], int(sys.argv[2]))
 '''
 
 
 class MeshcatServer:
     """meshcat's ZMQ/websocket bridge in a child process bound to a loopback ``host`` only.
 
-    Both ports are chosen free by the child. ``web_url`` is the page to open, ``zmq_url``
-    the address for ``meshcat.Visualizer(zmq_url=...)``. Use it as a context manager or call
-    :meth:`close`; it is closed at interpreter exit in any case.
+    Both ports are chosen free by the child. ``web_url`` is the page to open; ``zmq_url``
+    and ``token`` the address and the key of its ZMQ socket, which answers only requests
+    that carry the key (as :class:`RobinViewer` sends them; meshcat's own
+    ``meshcat.Visualizer`` is refused). Its web server answers only requests for a loopback
+    host with its port (``127.0.0.1``, ``localhost``, ``[::1]``), others get 403. Use it as
+    a context manager or call :meth:`close`; it is closed at interpreter exit in any case.
+    ``timeout`` [s]: how long it may take to start.
     """
 
     def __init__(self, host: str = "127.0.0.1", timeout: float = 30.0) -> None:
+        timeout = real("timeout", timeout, within=STARTUP)
         try:
             address = ipaddress.ip_address(host)
         except ValueError:
@@ -214,7 +345,7 @@ class MeshcatServer:
             raise ParameterError(f"host must be an IPv4 loopback address, got {host!r}")
         self.host = host
         self.process = subprocess.Popen(
-            [sys.executable, "-u", "-c", _SERVER_SOURCE, host],
+            [sys.executable, "-u", "-c", _SERVER_SOURCE, host, str(MAX_MESSAGE)],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
@@ -222,9 +353,10 @@ class MeshcatServer:
         )
         atexit.register(self.close)
         try:
-            lines = self._read_lines(2, timeout)
+            lines = self._read_lines(3, timeout)
             self.zmq_url = lines[0].removeprefix("zmq_url=")
             self.web_url = lines[1].removeprefix("web_url=")
+            self.token = lines[2].removeprefix("token=").encode()
         except BaseException:
             self.close()
             raise
@@ -289,6 +421,161 @@ class MeshcatServer:
     def __repr__(self) -> str:
         state = "running" if self.alive else "closed"
         return f"<MeshcatServer {getattr(self, 'web_url', '?')} pid={self.pid} {state}>"
+
+
+# --------------------------------------------------------------------------- the link
+
+
+_CONTEXT = zmq.Context()
+
+
+class _Channel:
+    """The ZMQ link of a :class:`RobinViewer` to its server, in place of meshcat's
+    ``ViewerWindow``: whatever the meshcat nodes send is recorded, keyed by command, path
+    (and property), a newer command replacing an older one of the same key.
+
+    :meth:`submit` hands the recorded commands to a sender thread and returns at once: the
+    thread sends them in one request, and while it waits for the answer newer frames merge
+    into one pending frame (a queue of one frame, the newest command of every key: older
+    frames are dropped, never the state they set). An answer that does not come within
+    ``timeout`` s, or a ZMQ error, ends the live view: :attr:`error` holds why (the socket
+    is closed with LINGER 0 and opened again, a REQ socket being stuck after a timeout).
+    :meth:`flush` sends the recorded and pending commands and waits for the answer (at most
+    ``SLOW_FACTOR * timeout``); :meth:`request` asks the server for something."""
+
+    def __init__(self, server: MeshcatServer, timeout: float) -> None:
+        self.server = server
+        self.web_url = server.web_url
+        self.zmq_url = server.zmq_url
+        self.timeout = timeout
+        self.error: ViewerError | None = None
+        self.frames_sent = 0
+        self.frames_dropped = 0
+        self._token = server.token
+        self._recorded: dict[tuple[str, ...], dict] = {}
+        self._pending: dict[tuple[str, ...], dict] = {}
+        self._wake = threading.Condition()
+        self._io = threading.Lock()  # held by whoever uses the socket
+        self._closing = False
+        self._socket = self._connect()
+        self._thread = threading.Thread(target=self._run, name="robin_pin viewer", daemon=True)
+        self._thread.start()
+
+    # -- the meshcat window interface
+    def send(self, command: object) -> None:
+        data = command.lower()
+        key = (data["type"], data["path"], data.get("property", ""))
+        self._recorded.pop(key, None)  # a later command goes after the earlier ones
+        self._recorded[key] = data
+
+    def discard(self) -> None:
+        """Forget the recorded commands."""
+        self._recorded = {}
+
+    def close(self) -> None:
+        """Stop the sender thread; it closes the socket (at once, or after its answer)."""
+        with self._wake:
+            self._closing = True
+            self._wake.notify_all()
+        self._thread.join(timeout=0.2)
+
+    # -- sending
+    def submit(self) -> None:
+        """Hand the recorded commands to the sender thread, without waiting."""
+        frame, self._recorded = self._recorded, {}
+        if not frame:
+            return
+        with self._wake:
+            if self._pending:
+                self.frames_dropped += 1
+            _merge(self._pending, frame)
+            self._wake.notify_all()
+
+    def flush(self) -> None:
+        """Send the recorded and pending commands and wait for the server's answer."""
+        self.request()
+
+    def request(self, *parts: bytes) -> bytes:
+        """Send what is recorded and pending, then the request ``parts`` (if any); return
+        the answer to ``parts`` (b"ok" without). Raises ViewerError."""
+        frame, self._recorded = self._recorded, {}
+        timeout = SLOW_FACTOR * self.timeout
+        if not self._io.acquire(timeout=timeout):
+            raise self._fail(f"the MeshCat link stayed busy for {timeout:g} s")
+        try:
+            if self.error is not None:
+                raise ViewerError(str(self.error))
+            with self._wake:
+                pending, self._pending = self._pending, {}
+            _merge(pending, frame)
+            if pending:
+                self._exchange(_batch(pending), timeout)
+            return self._exchange(parts, timeout) if parts else b"ok"
+        finally:
+            self._io.release()
+
+    def _run(self) -> None:
+        while True:
+            with self._wake:
+                while not self._pending and not self._closing:
+                    self._wake.wait()
+                if self._closing:
+                    break
+            with self._io:
+                with self._wake:
+                    frame, self._pending = self._pending, {}
+                if frame and self.error is None:
+                    with contextlib.suppress(ViewerError):  # kept in self.error
+                        self._exchange(_batch(frame), self.timeout)
+                        self.frames_sent += 1
+        with self._io:
+            self._socket.close(linger=0)
+
+    def _connect(self) -> zmq.Socket:
+        socket = _CONTEXT.socket(zmq.REQ)
+        socket.setsockopt(zmq.LINGER, 0)
+        socket.connect(self.zmq_url)
+        return socket
+
+    def _fail(self, message: str) -> ViewerError:
+        if self.error is None:
+            self.error = ViewerError(message)
+        return self.error
+
+    def _exchange(self, parts: Sequence[bytes], timeout: float) -> bytes:
+        """One request and its answer, within ``timeout`` s each way (the caller holds the
+        socket). An answer other than ``ok`` to a scene command is an error."""
+        milliseconds = max(int(timeout * 1000), 1)
+        socket = self._socket
+        try:
+            socket.setsockopt(zmq.SNDTIMEO, milliseconds)
+            socket.setsockopt(zmq.RCVTIMEO, milliseconds)
+            socket.send_multipart([self._token, *parts], copy=False)
+            answer = socket.recv()
+        except zmq.ZMQError as error:
+            socket.close(linger=0)
+            self._socket = self._connect()
+            if isinstance(error, zmq.Again):
+                message = f"the MeshCat server did not answer within {timeout:g} s"
+            else:
+                message = f"the MeshCat server stopped answering: {error}"
+            raise self._fail(message) from None
+        if answer.startswith(b"error") or (parts[0] == b"batch" and answer != b"ok"):
+            raise self._fail(f"the MeshCat server refused {parts[0].decode()}: {answer[:200]!r}")
+        return answer
+
+
+def _merge(into: dict, frame: dict) -> None:
+    for key, data in frame.items():
+        into.pop(key, None)
+        into[key] = data
+
+
+def _batch(frame: dict) -> list[bytes]:
+    parts = [b"batch"]
+    for data in frame.values():
+        parts += [data["type"].encode(), data["path"].encode(), umsgpack.packb(data)]
+    return parts
 
 
 # --------------------------------------------------------------------------- geometry
@@ -365,10 +652,22 @@ class RobinViewer:
     - ``view_gap`` [m]: distance from the pipe surface to the developed view's near edge;
     - ``server``: a running :class:`MeshcatServer` to use (not closed by :meth:`close`);
       without it the viewer starts and owns one; ``open_browser``: open the page;
-      ``verbose``: print the page's URL.
+      ``verbose``: print the page's URL;
+    - ``timeout`` [s]: how long the server may take to answer a frame of the live view
+      before the view counts as gone (loading the scene, an animation or the page may take
+      ten times as long).
 
-    :meth:`display` draws a configuration, :meth:`animate` a whole trajectory as a MeshCat
-    animation, :meth:`static_html` / :meth:`save_html` write a self-contained page.
+    Ranges: lengths (``pipe_length``, ``branch_length``) 1 mm to 10 m, ``h_star`` and
+    ``view_gap`` 0 to 10 m, ``pipe_centre`` within 1 km, ``trail_length`` 2 to 100 000,
+    ``timeout`` 0.05 to 60 s; anything else is a ParameterError naming the value.
+
+    :meth:`display` draws a configuration without waiting for the server: the frame goes to
+    a sender thread, which keeps only the newest one while the server is busy. A server
+    that ended, or did not answer within ``timeout``, ends the live view: :attr:`error`
+    says why, and :meth:`display` raises it as a ViewerError from then on (the caller stops
+    or goes on without the view). :meth:`animate` loads a whole trajectory as a MeshCat
+    animation, :meth:`static_html` / :meth:`save_html` write a self-contained page: these
+    wait for the server's answer (ViewerError if it does not come).
     """
 
     def __init__(
@@ -388,17 +687,23 @@ class RobinViewer:
         server: MeshcatServer | None = None,
         open_browser: bool = False,
         verbose: bool = True,
+        timeout: float = ANSWER_TIMEOUT,
     ) -> None:
         if not isinstance(robot, pin.RobotWrapper):
             raise ParameterError(f"robot must be a pin.RobotWrapper, got {robot!r}")
         radius = default_parameters()["pipe_radius"] if pipe_radius is None else pipe_radius
         self.radius = check_radius(radius)
-        self.h_star = None if h_star is None else real("h_star", h_star, non_negative=True)
-        self.pipe_length = real("pipe_length", pipe_length, positive=True)
-        self.branch_length = real("branch_length", branch_length, positive=True)
-        self.view_gap = real("view_gap", view_gap, non_negative=True)
-        if isinstance(trail_length, bool) or not isinstance(trail_length, int) or trail_length < 2:
-            raise ParameterError(f"trail_length must be an integer >= 2, got {trail_length!r}")
+        self.h_star = None if h_star is None else real("h_star", h_star, within=GAP)
+        self.pipe_length = real("pipe_length", pipe_length, within=LENGTH)
+        self.branch_length = real("branch_length", branch_length, within=LENGTH)
+        self.view_gap = real("view_gap", view_gap, within=GAP)
+        self.timeout = real("timeout", timeout, within=ANSWER)
+        trail_length = _integer("trail_length", trail_length, TRAIL)
+        for name, flag in (("open_browser", open_browser), ("verbose", verbose)):
+            if not isinstance(flag, bool | np.bool_):
+                raise ParameterError(f"{name} must be True or False, got {flag!r}")
+        if server is not None and not isinstance(server, MeshcatServer):
+            raise ParameterError(f"server must be a MeshcatServer, got {server!r}")
         if isinstance(points, str) or len(points) < 1:
             raise ParameterError(f"points must be a sequence of frame names, got {points!r}")
         self.robot = robot
@@ -420,30 +725,29 @@ class RobinViewer:
             zs = [self.data.oMf[i].translation[2] for i in self.point_ids]
             zs += [o.z for o in self.obstacles]
             pipe_centre = 0.5 * (min(zs) + max(zs))
-        self.pipe_centre = real("pipe_centre", pipe_centre)
+        self.pipe_centre = real("pipe_centre", pipe_centre, within=POSITION)
         self._trail: deque[np.ndarray] = deque(maxlen=trail_length)
         self._colours: dict[str, int] = {}
         self._heading_visible = True
         self.terms: ObjectiveTerms | None = None
 
         self._own_server = server is None
-        self.server = MeshcatServer() if server is None else server
         self._closed = False
+        self._channel: _Channel | None = None
+        if server is not None and not server.alive:
+            raise ViewerError(f"the MeshCat server (pid {server.pid}) is not running")
+        self.server = MeshcatServer() if server is None else server
         atexit.register(self.close)
         try:
-            with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its own banner
-                self.vis = meshcat.Visualizer(zmq_url=self.server.zmq_url)
-            self.vis.window.zmq_socket.setsockopt(zmq.RCVTIMEO, 30_000)
-            self.vis.window.zmq_socket.setsockopt(zmq.LINGER, 0)
+            self._channel = _Channel(self.server, self.timeout)
+            self.vis = meshcat.Visualizer(window=self._channel)
             self.root = self.vis["robin"]
             self._viz = MeshcatVisualizer(self.model, None, robot.visual_model, data=self.data)
             self._viz.initViewer(viewer=self.vis)
             self._viz.loadViewerModel(rootNodeName="robin/robot")
             self._build_scene()
-            self.display(home)
-        except zmq.ZMQError as error:
-            self.close()
-            raise ViewerError(f"the MeshCat server stopped answering: {error}") from error
+            self._draw(home)
+            self._channel.flush()  # the scene is there before the page is opened
         except BaseException:
             self.close()
             raise
@@ -663,23 +967,69 @@ class RobinViewer:
             raise ViewerError("the viewer is closed")
         return check_vector(q, self.model.nq)
 
+    @property
+    def error(self) -> ViewerError | None:
+        """Why the live view is gone (the server ended, did not answer within ``timeout``
+        or refused a frame), or None while it works."""
+        channel = self._channel
+        if channel is None:
+            return None
+        if channel.error is None and not self.server.alive:
+            code = self.server.process.returncode
+            channel.error = ViewerError(
+                f"the MeshCat server (pid {self.server.pid}) ended with exit code {code}"
+            )
+        return channel.error
+
+    @property
+    def frames_sent(self) -> int:
+        """Frames of :meth:`display` the server has answered."""
+        return 0 if self._channel is None else self._channel.frames_sent
+
+    @property
+    def frames_dropped(self) -> int:
+        """Frames of :meth:`display` replaced by a newer one before they could be sent."""
+        return 0 if self._channel is None else self._channel.frames_dropped
+
+    def _raise_if_gone(self) -> None:
+        error = self.error
+        if error is not None:
+            raise ViewerError(str(error))
+
     def display(self, q: np.ndarray) -> ObjectiveTerms:
         """Draw configuration ``q`` (shape (nq,), finite) and return its objective terms.
 
         Updates the robot, the developed view (points, links, probe and heading), the trail
-        and the warning colours. Raises ConfigurationError for a bad ``q``.
+        and the warning colours. It does not wait for the server: the frame is sent by a
+        thread, a newer frame replacing it while the server is busy. Raises
+        ConfigurationError for a bad ``q``, ViewerError when the view is gone (see
+        :attr:`error`) or closed.
         """
         q = self._check(q)
+        self._raise_if_gone()
         try:
-            self._viz.display(q)
-            state = self._state(q)
-            self._draw_state(state)
-            self._trail.append(np.concatenate([state["probe_position"], state["probe_lz"]]))
-            self._draw_trail(np.array(self._trail))
-        except zmq.ZMQError as error:
-            raise ViewerError(f"the MeshCat server stopped answering: {error}") from error
+            terms = self._draw(q)
+        except BaseException:
+            self._discard()
+            raise
+        self._channel.submit()
+        return terms
+
+    def _draw(self, q: np.ndarray) -> ObjectiveTerms:
+        """Record the commands that draw ``q`` (sent by the channel's submit or flush)."""
+        self._viz.display(q)
+        state = self._state(q)
+        self._draw_state(state)
+        self._trail.append(np.concatenate([state["probe_position"], state["probe_lz"]]))
+        self._draw_trail(np.array(self._trail))
         self.terms = state["terms"]
         return self.terms
+
+    def _discard(self) -> None:
+        """Forget recorded commands and what they would have set (sent again in full)."""
+        self._channel.discard()
+        self._colours.clear()
+        self._heading_visible = None
 
     def _draw_state(self, state: dict) -> None:
         sheet = self.root["sheet"]
@@ -746,7 +1096,10 @@ class RobinViewer:
         configuration, and :meth:`static_html` then holds the animation. Returns the number
         of frames.
         """
-        dt = real("dt", dt, positive=True)
+        dt = real("dt", dt, within=PERIOD)
+        if not isinstance(play, bool | np.bool_):
+            raise ParameterError(f"play must be True or False, got {play!r}")
+        repetitions = _integer("repetitions", repetitions, REPETITIONS)
         qs = []
         for k, q in enumerate(trajectory):
             try:
@@ -796,24 +1149,25 @@ class RobinViewer:
                         "material.color", "color", colour
                     )
                 sheet["probe"].set_transform(state["probe_pose"])
+        self._raise_if_gone()
         try:
             self._trail.clear()
-            self.display(qs[0])
+            self._draw(qs[0])
             self._draw_trail(np.array(trail))
             self._trail.extend(trail[-self._trail.maxlen :])
             self.vis.set_animation(animation, play=play, repetitions=repetitions)
-        except zmq.ZMQError as error:
-            raise ViewerError(f"the MeshCat server stopped answering: {error}") from error
+        except BaseException:
+            self._discard()
+            raise
+        self._channel.flush()
         return len(qs)
 
     def static_html(self) -> str:
         """The scene as one self-contained HTML page (no network needed), animation included."""
         if self._closed:
             raise ViewerError("the viewer is closed")
-        try:
-            return self.vis.static_html()
-        except zmq.ZMQError as error:
-            raise ViewerError(f"the MeshCat server stopped answering: {error}") from error
+        self._raise_if_gone()
+        return self._channel.request(b"get_scene").decode("utf-8")
 
     def save_html(
         self,
@@ -837,9 +1191,8 @@ class RobinViewer:
         if self._closed:
             return
         self._closed = True
-        vis = getattr(self, "vis", None)
-        if vis is not None:
-            vis.window.zmq_socket.close(linger=0)
+        if self._channel is not None:
+            self._channel.close()
         if self._own_server:
             self.server.close()
 

@@ -303,6 +303,9 @@ def _main(argv: list[str] | None) -> int:
                         with contextlib.suppress(EOFError):
                             input("open the page, then press Enter to play the script ")
                     kb.play_live(player, viewer)
+                    if viewer.error is not None:  # the view died: the run went on without it
+                        viewer.close()
+                        viewer = None
                 else:
                     player.play()
                 if compare_guard is None:

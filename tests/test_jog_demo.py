@@ -290,6 +290,8 @@ def test_bad_flags_exit_non_zero_naming_the_value(demo, capsys, tmp_path):
     for argv, text in (
         (["--key-timeout", "abc"], "'abc'"),
         (["--key-delay", "-1"], "'-1'"),
+        (["--key-delay", "1e308"], "[0.001, 5] s, got '1e308'"),
+        (["--guard", "1e308"], "(0.002, 1] m, got '1e308'"),
         (["--key-delay", "0.2", "--key-timeout", "0.3"], "0.3"),
         (["--bogus"], "--bogus"),
         (["--html", str(tmp_path / "nowhere" / "a.html")], "nowhere"),
@@ -297,7 +299,8 @@ def test_bad_flags_exit_non_zero_naming_the_value(demo, capsys, tmp_path):
         with pytest.raises(SystemExit) as exit_info:
             demo.main(argv)
         assert exit_info.value.code == 2, argv
-        assert text in capsys.readouterr().err, argv
+        err = capsys.readouterr().err
+        assert text in err and err.count("\n") == 1, argv  # one line
     file = tmp_path / "file"
     file.write_text("")
     with pytest.raises(SystemExit):
@@ -453,44 +456,129 @@ KEYS = (("d", "l", 1), ("a", "l", -1), ("w", "z", 1), ("s", "z", -1))
 KEYS += (("r", "h", 1), ("f", "h", -1), ("q", "alpha", 1), ("e", "alpha", -1))
 
 
-def test_keyboard_jog_moves_l_z_h_alpha_and_stops_on_release():
-    terminal = Terminal()
+def test_keyboard_jog_moves_l_z_h_alpha_and_stops_on_release(seed):
+    """Each axis key held moves its coordinate the right way and nothing else, and the
+    motion stops on release: key_timeout after the last repeat, not before, and not as a
+    repeat taken for a fresh press would (key_delay).
+
+    Deterministic on a loaded machine: the program's key times are wide (a repeat may come
+    up to --key-timeout 0.5 s late without releasing the key; a fresh press would jog for
+    --key-delay 3 s, far beyond any bound below), every wait is for a state the status line
+    shows, with a generous deadline, and the bounds come from when each key was sent and
+    each status line read (the loop follows the wall clock), not from a schedule. A hold
+    that the test itself sent with a gap near key_timeout (this process starved) is
+    measured again."""
+    from robin_pin.keyboard import STATUS_PATTERN
+
+    # numba compiles the kernels of every mode here first and caches them on disk (the
+    # suite drops stale ones at its start): the program's start-up, which Terminal waits
+    # 30 s for, then only loads them
+    session = JogSession(*seed)
+    for mode in MODES:
+        session.set_mode(mode)
+        session.step(np.zeros(len(MODES[mode].axes)))
+        session.status(Keyboard(mode), 0.0)
+    key_delay, key_timeout, period, seconds = 3.0, 0.5, 0.03, 0.25
+    coordinates = ("l", "z", "h", "alpha")
+    terminal = Terminal("--key-delay", str(key_delay), "--key-timeout", str(key_timeout))
+
+    def wait_for(accept, what: str, since: int, timeout: float = 60.0):
+        """The first status line written whole (each ends with ESC [ K) after position
+        ``since`` of the text that ``accept`` takes, when it was read [s, monotonic clock]
+        and where it ends."""
+        deadline = time.monotonic() + timeout
+        while True:
+            end = terminal.text.rfind("\x1b[K")
+            for match in STATUS_PATTERN.finditer(terminal.text, since, max(end, since)):
+                status = parse_status(match.group(0))
+                if accept(status):
+                    return status, time.monotonic(), match.end()
+            assert time.monotonic() < deadline, (
+                f"no {what} in {timeout} s: {terminal.text[-300:]!r}"
+            )
+            terminal.read(0.002)
+
+    def wait_rest(since: int, timeout: float = 60.0):
+        """The first status line after position ``since`` without a jogged axis that
+        shows the same l, z, h, alpha as the one before it (at rest: the motion's tail,
+        shaped by the joints' acceleration limit and the feedback, has died out; lines
+        come every 0.1 s then), and when it was read."""
+        deadline = time.monotonic() + timeout
+        while True:
+            end, previous = terminal.text.rfind("\x1b[K"), None
+            for match in STATUS_PATTERN.finditer(terminal.text, since, max(end, since)):
+                status = parse_status(match.group(0))
+                if status.get("jog") != "-":
+                    previous = None
+                    continue
+                if previous is not None and all(status[n] == previous[n] for n in coordinates):
+                    return status, time.monotonic()
+                previous = status
+            assert time.monotonic() < deadline, f"not at rest in {timeout} s"
+            terminal.read(0.002)
+
+    def hold(key: str) -> list[float]:
+        """Send ``key`` every ``period`` s for ``seconds``, as a terminal's auto-repeat;
+        returns the times it was sent."""
+        sent = []
+        while not sent or sent[-1] < sent[0] + seconds:
+            terminal.child.send(key)
+            sent.append(time.monotonic())
+            terminal.read(period)
+        return sent
+
     latencies = []
     try:
-        later = terminal.status()
+        later, _, _ = wait_for(lambda s: s.get("jog") == "-", "status line", 0)
         for key, moved, sign in KEYS:
-            before = later
-            assert before["jog"] == "-"
-            held = terminal.hold(key, 0.25)
-            latencies.append(terminal.wait_stopped())
-            stopped = terminal.status(0.0)
-            later = terminal.status(0.15)
+            jogging = f"{'+' if sign > 0 else '-'}{moved}"
+            for _attempt in range(3):
+                before = later
+                mark = len(terminal.text)
+                sent = hold(key)
+                # the jogged axis shown, then none (the stop seen), then at rest
+                _, _, mark = wait_for(lambda s, j=jogging: s.get("jog") == j, jogging, mark)
+                stopped, seen, _ = wait_for(
+                    lambda s: s.get("jog") == "-", "stop", mark, 60 + key_delay
+                )
+                rest, rested = wait_rest(mark)
+                terminal.read(0.15)
+                later, _, _ = wait_for(lambda s: True, "status line", len(terminal.text))
+                if max(np.diff(sent)) < 0.5 * key_timeout:
+                    break  # sent as a terminal repeats a held key: measured
+            else:
+                pytest.fail(f"{key!r}: the test process was held up in every hold: {sent}")
+            latency = seen - sent[-1]
+            latencies.append(latency)
+            # released key_timeout after the last repeat (not before), not key_delay after it
+            assert key_timeout - 0.005 < latency < key_delay, (key, latency)
             speed = next(a.speed for a in MODES["developed_view"].axes if a.label == moved)
-            for name in ("l", "z", "h", "alpha"):
-                change = stopped[name] - before[name]
-                drift = later[name] - stopped[name]
+            for name in coordinates:
+                change = rest[name] - before[name]
+                coast = rest[name] - stopped[name]
+                drift = later[name] - rest[name]
                 if name == moved:
-                    # it moved while the key was held, and stopped key_timeout (0.1 s) after
-                    # the last repeat (+ 10 ms of control-loop period, + rounding)
-                    assert sign * change > 0.5 * speed * held, (key, name, change)
-                    assert sign * change < speed * (held + 0.1 + 0.01) + 2e-4, (key, change)
+                    # held at least key_timeout, and at most from the first key sent to the
+                    # rest seen (+ one 10 ms control-loop period, + rounding)
+                    assert sign * change > 0.5 * speed * key_timeout, (key, name, change)
+                    assert sign * change < speed * (rested - sent[0] + 0.01) + 2e-4, (key, change)
+                    # after the stop, the motion's tail only (about 8 ms of it at speed)
+                    assert abs(coast) < speed * 0.05 + 2e-4, (key, name, coast)
                 else:
                     assert abs(change) < 0.002, (key, name, change)
-                assert abs(drift) < 0.001, (key, name, drift)  # stopped after the release
-        terminal.child.send("2")
-        terminal.read(0.2)
-        assert "5-DoF JOG" in terminal.text and terminal.status()["mode"] == "alt"
-        terminal.child.send("3")
-        assert terminal.status()["mode"] == "conv"
+                assert abs(drift) < 0.001, (key, name, drift)  # stays at rest
+        for key, mode, title in (("2", "alt", "5-DoF JOG"), ("3", "conv", "7-DoF conventional")):
+            mark = len(terminal.text)
+            terminal.child.send(key)
+            wait_for(lambda s, m=mode: s["mode"] == m, f"[{mode}] status line", mark)
+            assert title in terminal.text[mark:]
         terminal.child.send("x")
-        terminal.child.expect(pexpect.EOF)
+        terminal.child.expect(pexpect.EOF, timeout=60)
         terminal.child.close()
         assert terminal.child.exitstatus == 0
     finally:
         terminal.child.close(force=True)
-    # from the last key repeat sent to the status line without a jogged axis
-    assert max(latencies) < 0.1 + 0.1, latencies  # key_timeout plus scheduling slack
-    print(f"stop latency after the last repeat: {min(latencies):.3f} .. {max(latencies):.3f} s")
+    print(f"stop seen {min(latencies):.3f} .. {max(latencies):.3f} s after the last repeat")
 
 
 def test_ctrl_c_saves_the_run_and_restores_the_terminal(tmp_path):

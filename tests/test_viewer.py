@@ -212,3 +212,47 @@ def test_no_heading_arrow_when_the_probe_axis_is_radial(full_robot, monkeypatch)
         monkeypatch.undo()
         viewer.display(full_robot.q0)
         assert viewer._heading_visible
+
+
+def _scene(html: str) -> list[dict]:
+    """The commands of a static page, decoded."""
+    import base64
+    import re
+
+    import umsgpack
+
+    payload = html[html.index("var commands = [") :]
+    payload = payload[: payload.index("];")]
+    return [umsgpack.unpackb(base64.b64decode(c)) for c in re.findall(r'"([^"]+)"', payload)]
+
+
+def test_a_busy_server_gets_the_newest_frame_and_display_does_not_wait(full_robot):
+    """While the server cannot answer (stopped for a moment), displays return at once and
+    their frames merge into one pending frame; once it answers, the scene is the last
+    configuration's."""
+    import signal
+
+    with RobinViewer(full_robot, R, verbose=False, timeout=10.0) as viewer:
+        os.kill(viewer.server.pid, signal.SIGSTOP)
+        try:
+            times = []
+            for k in range(10):
+                q = full_robot.q0.copy()
+                q[0] += 0.05 * k
+                start = time.perf_counter()
+                viewer.display(q)
+                times.append(time.perf_counter() - start)
+        finally:
+            os.kill(viewer.server.pid, signal.SIGCONT)
+        assert max(times) < 1.0, times  # (a waiting display would take the 10 s timeout)
+        assert viewer.frames_dropped >= 8
+        html = viewer.static_html()  # sends what is pending first
+        assert viewer.error is None
+        expected = viewer._state(q)["probe_pose"]
+    probe = [
+        c
+        for c in _scene(html)
+        if c["type"] == "set_transform" and c["path"] == "/meshcat/robin/sheet/probe"
+    ]
+    assert len(probe) == 1
+    np.testing.assert_allclose(np.reshape(probe[0]["matrix"], (4, 4)).T, expected, atol=1e-6)

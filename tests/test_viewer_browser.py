@@ -8,10 +8,13 @@ from __future__ import annotations
 
 import io
 import os
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+import umsgpack
+import zmq
 
 import robin_pin
 from robin_pin.developed_view import point_coordinates
@@ -195,8 +198,8 @@ def test_animation_html_plays_the_trajectory(full_robot, page, tmp_path):
     page.wait_for_function("() => viewer.animator.actions.length > 0")
     assert page.evaluate("() => viewer.animator.duration") == pytest.approx(3.0)
     images = []
-    for time in (0.0, 3.0):
-        page.evaluate(f"() => {{ viewer.animator.pause(); viewer.animator.seek({time}); }}")
+    for moment in (0.0, 3.0):
+        page.evaluate(f"() => {{ viewer.animator.pause(); viewer.animator.seek({moment}); }}")
         images.append(_screenshot(page))
     start, end = (_masks(image) for image in images)
     _check_scene(images[0])
@@ -204,3 +207,46 @@ def test_animation_html_plays_the_trajectory(full_robot, page, tmp_path):
     assert end["red"].sum() > 30  # inside it at the end
     changed = np.abs(images[0] - images[1]).sum(axis=-1) > 60
     assert changed[_box(start["robot"] | end["robot"])].sum() > 200
+
+
+FOREIGN_OBJECT = {
+    "type": "set_object",
+    "path": "/meshcat/foreign",
+    "object": {
+        "metadata": {"version": 4.5, "type": "Object"},
+        "geometries": [{"uuid": "g", "type": "BoxGeometry", "width": 1, "height": 1, "depth": 1}],
+        "materials": [{"uuid": "m", "type": "MeshBasicMaterial", "color": 0xFF0000}],
+        "object": {"uuid": "o", "type": "Mesh", "geometry": "g", "material": "m"},
+    },
+}
+FOREIGN_MESSAGES = (
+    [b"capture_image", b"", umsgpack.packb({"type": "capture_image"})],
+    [b"garbage"],
+    [np.random.default_rng(3).bytes(1 << 20)],
+    [b"set_object", b"/meshcat/foreign", umsgpack.packb(FOREIGN_OBJECT)],
+)
+
+
+def test_foreign_messages_leave_the_live_view_working(full_robot, page):
+    """Another local process's messages to the ZMQ port (a capture_image, garbage, 1 MB of
+    random bytes, a scene command without the key) neither reach the page nor stop it."""
+    with RobinViewer(full_robot, R, verbose=False) as viewer:
+        page.goto(viewer.url)
+        page.wait_for_function(SCENE_READY)
+        context = zmq.Context.instance()
+        for message in FOREIGN_MESSAGES:
+            foreign = context.socket(zmq.REQ)
+            foreign.setsockopt(zmq.LINGER, 0)
+            foreign.connect(viewer.server.zmq_url)
+            foreign.send_multipart(message)
+            assert foreign.poll(100) == 0  # no answer
+            foreign.close(linger=0)
+        before = page.evaluate(PROBE_Y)
+        start = time.perf_counter()
+        viewer.display(_moved_configuration(full_robot))
+        assert time.perf_counter() - start < 1.0  # did not wait
+        _wait_probe_moved(page, before)
+        assert viewer.error is None
+        children = "() => Object.keys(viewer.scene_tree.find(['meshcat']).children)"
+        assert "foreign" not in page.evaluate(children)
+        _check_scene(_screenshot(page))
