@@ -37,8 +37,11 @@ DEGREES = Range(-3600.0, 3600.0, "deg")
 GAIN = Range(0.0, 1e6, "")
 #: Feedback gains K [1/s]: 0 to 1e4 (the step is stable for K dt < 2).
 FEEDBACK = Range(0.0, 1e4, "1/s")
-#: A control period dt: 10 us to 1 s.
-PERIOD = Range(1e-5, 1.0, "s")
+#: A control period dt: 10 us to 20 ms (the report's loop runs at 4 ms). The 3D safety layer
+#: predicts each step linearly and constrains the pairs within its influence zone: a body
+#: must not cross that zone (4 cm) in one step, which longer periods allow (at dt = 0.1 s a
+#: random jog put the arm 0.1 m into the pipe).
+PERIOD = Range(1e-5, 0.02, "s")
 #: Durations of a run or a timing setting: 1 ms to one day.
 DURATION = Range(1e-3, 86400.0, "s")
 #: Linear speeds: 10 um/s to 10 m/s.

@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 import xacro
 
-from robin_pin.checks import JOINT_LIMIT, JOINT_SPEED, LENGTH, Range, real
+from robin_pin.checks import JOINT_LIMIT, JOINT_SPEED, LENGTH, POSITION, Range, real
 from robin_pin.exceptions import ParameterError
 
 VARIANTS: tuple[str, ...] = ("full", "conventional", "alternative")
@@ -85,6 +85,11 @@ def _base_mappings(base: object) -> dict[str, str]:
         ) from None
     if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
         raise ParameterError(f"base must be a pin.SE3 or a finite (4, 4) matrix, got {base!r}")
+    if np.abs(matrix[:3, 3]).max() > POSITION.upper:
+        raise ParameterError(
+            f"base translation {matrix[:3, 3].tolist()} is outside its range {POSITION} "
+            "(each coordinate)"
+        )
     rotation = matrix[:3, :3]
     if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-9) or np.linalg.det(rotation) < 0:
         raise ParameterError(f"base rotation is not a rotation matrix: {rotation.tolist()}")
@@ -179,6 +184,20 @@ def _build(mappings: tuple[tuple[str, str], ...]):
     return model, collision, visual
 
 
+def _check_home(model: pin.Model, home: np.ndarray) -> None:
+    """A ParameterError when the SRDF home posture is outside the joint limits (limits
+    narrower than home)."""
+    outside = np.flatnonzero((home < model.lowerPositionLimit) | (home > model.upperPositionLimit))
+    if outside.size:
+        joint = model.names[1 + int(outside[0])]
+        raise ParameterError(
+            f"the home posture has {joint} = {float(home[outside[0]]):.4g} rad, outside its "
+            f"limits [{float(model.lowerPositionLimit[outside[0]]):.4g}, "
+            f"{float(model.upperPositionLimit[outside[0]]):.4g}] rad: choose wider "
+            "rail_limit / arm_limit / cell_limit"
+        )
+
+
 def load(variant: str = "full", **params: object) -> pin.RobotWrapper:
     """Load a ROBIN variant into a ``pin.RobotWrapper`` with collision and visual models.
 
@@ -192,7 +211,9 @@ def load(variant: str = "full", **params: object) -> pin.RobotWrapper:
     """
     mappings = _mappings(variant, params)
     model, collision, visual = _build(mappings)
-    robot = pin.RobotWrapper(model.copy(), collision.copy(), visual.copy())
+    # clone(): the geometry objects and their shapes too (copy() would share the shapes)
+    robot = pin.RobotWrapper(model.copy(), collision.clone(), visual.clone())
     robot.q0 = robot.model.referenceConfigurations["home"].copy()
+    _check_home(robot.model, robot.q0)
     robot.pipe_radius = float(dict(mappings)["pipe_radius"])  # JogController checks it
     return robot

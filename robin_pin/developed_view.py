@@ -29,7 +29,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from robin_pin.checks import LENGTH, real
+from robin_pin.checks import LENGTH, POSITION, real
 from robin_pin.exceptions import ConfigurationError, ParameterError, SingularityError
 from robin_pin.kernel_cache import kernel
 from robin_pin.kinematics import cross
@@ -288,6 +288,11 @@ def developed_view(
         raise ParameterError(f"placement must be a pin.SE3, got {placement!r}")
     if not np.isfinite(placement.homogeneous).all():
         raise ConfigurationError(f"placement must be finite, got {placement.homogeneous.tolist()}")
+    if np.abs(placement.translation).max() > POSITION.upper:
+        raise ConfigurationError(
+            f"placement translation {placement.translation.tolist()} is outside its range "
+            f"{POSITION} (each coordinate)"
+        )
     radius = check_radius(radius)
     f, _ = frame_terms(placement.translation, placement.rotation[:, 2], radius, rows=False)
     if previous_l is not None:

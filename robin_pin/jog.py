@@ -25,6 +25,7 @@ Both paths give the same steps (to 1e-12 for the 13-DoF JOG: ``tests/test_compil
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
@@ -103,7 +104,7 @@ def _joint_metric(model: pin.Model, joint_weights: Sequence[float] | None) -> np
         if model.existFrame("dh_0") and model.existJointName("joint_1") and model.nv >= 7:
             metric[model.joints[model.getJointId("joint_1")].idx_v] = 1.0 / RAIL_WEIGHT
         return metric
-    if isinstance(joint_weights, str):
+    if isinstance(joint_weights, str) or not isinstance(joint_weights, Sequence | np.ndarray):
         raise ParameterError(f"joint_weights must be {model.nv} numbers, got {joint_weights!r}")
     weights = np.array([real("joint_weights", w, within=WEIGHT) for w in joint_weights])
     if weights.shape != (model.nv,):
@@ -312,9 +313,7 @@ class JogController:
         # limits) do not reach it
         model = pin.Model(model)
         collision = getattr(robot, "collision_model", None)
-        collision = (
-            pin.GeometryModel(collision) if isinstance(collision, pin.GeometryModel) else None
-        )
+        collision = collision.clone() if isinstance(collision, pin.GeometryModel) else None
         self._owned = _Owned(model, collision, isinstance(robot, pin.RobotWrapper))
         robot = self._owned.robot()
         if model.nq != model.nv:
@@ -333,6 +332,8 @@ class JogController:
         for name, names in (("points", points), ("locked_joints", locked_joints)):
             if isinstance(names, str):
                 raise ParameterError(f"{name} must be a sequence of names, got {names!r}")
+        if tasks is not None and (isinstance(tasks, str) or not isinstance(tasks, Sequence)):
+            raise ParameterError(f"tasks must be a sequence of Task objects, got {tasks!r}")
         self.tasks: tuple[Task, ...] = tuple(
             tasks if tasks is not None else [DevelopedViewTask(frame, self.radius)]
         )
@@ -374,7 +375,6 @@ class JogController:
         self.damping_threshold, self.max_damping = damping_threshold, max_damping
         self.joint_limit_gain = joint_limit_gain
         self.guard = guard
-        self._task_limits = self._checked_limits(task_limits or {})
         joint_names = list(model.names)[1:]
         self.joint_names = tuple(joint_names)
         self._locked = np.zeros(model.nv, dtype=bool)
@@ -403,6 +403,7 @@ class JogController:
         self._stack = developed_view_arrays(self.tasks, self._frames)
         self.labels = tuple(label for task in self.tasks for label in task.labels)
         self.dim = len(self.labels)
+        self._task_limits = self._checked_limits({} if task_limits is None else task_limits)
         self._report_form = len(self.tasks) == 1 and self.labels[-1].endswith(".tilt")
         tilts = [k for k, label in enumerate(self.labels) if label.endswith(".tilt")]
         self._tilt = tilts[0] if tilts else None
@@ -450,6 +451,19 @@ class JogController:
             )  # fmt: skip
             self._static_correction = (*frames, self._joints)
         self.reset()
+        # what a copy is built from: the controller's own copies of the arguments, not the
+        # caller's objects (which the caller may change later)
+        self._arguments.update(
+            obstacles=self._objective.obstacles,
+            tasks=self.tasks,
+            points=self.points,
+            height_weights=self._objective.height_weights.copy(),
+            obstacle_weights=self._objective.obstacle_weights.copy(),
+            locked_joints=tuple(locked_joints),
+            scene=tuple(scene),
+            joint_weights=None if joint_weights is None else tuple(map(float, joint_weights)),
+            task_limits=None if task_limits is None else dict(task_limits),
+        )
 
     @property
     def guard(self) -> Guard | None:
@@ -713,8 +727,13 @@ class JogController:
             q_next, qdot = solution.q_next, solution.qdot.copy()
         report = None
         if self.guard is not None:
-            report = self.guard.check(q, q_next)
-            if not isinstance(report, GuardReport) or not 0.0 <= report.scale <= 1.0:
+            report = self.guard.check(q.copy(), q_next.copy())  # the guard cannot edit them
+            if (
+                not isinstance(report, GuardReport)
+                or isinstance(report.scale, bool)
+                or not isinstance(report.scale, numbers.Real)
+                or not 0.0 <= report.scale <= 1.0
+            ):
                 raise ParameterError(
                     f"guard {self.guard!r} must return a GuardReport with a scale in [0, 1], "
                     f"got {report!r}"
@@ -1223,6 +1242,15 @@ class _Solution(NamedTuple):
     shrink: float
 
 
+def _refuse_options(preset: str, options: dict, own: tuple[str, ...]) -> None:
+    """A ParameterError when ``options`` sets what the ``preset`` controller sets itself."""
+    taken = [name for name in own if name in options]
+    if taken:
+        raise ParameterError(
+            f"{preset} sets {', '.join(taken)} itself; build a JogController for other ones"
+        )
+
+
 def conventional_controller(
     robot: pin.RobotWrapper | pin.Model, pipe_radius: float, **options: object
 ) -> JogController:
@@ -1236,6 +1264,7 @@ def conventional_controller(
         DevelopedViewTask("dh_3", radius, ("h",)),
         DevelopedViewTask("dh_5", radius, ("h",)),
     ]
+    _refuse_options("conventional_controller", options, ("tasks", "points"))
     options.setdefault("locked_joints", ("joint_7",))
     # the heights of O3 and O5 move little per radian (L2 is short): sigma_min is about
     # 0.003-0.01 at typical poses, so damping starts lower than for the 13-DoF JOG
@@ -1251,6 +1280,7 @@ def alternative_controller(
     (eq. 12). Command ``xdot = [x, y, z, rot_x, rot_y]`` in [m/s] and [rad/s], in F_f.
     ``pipe_radius`` [m] (default: the one ``robot`` was loaded for) is the 3D safety
     layer's main pipe: mount the chain outside it (``load("alternative", base=...)``)."""
+    _refuse_options("alternative_controller", options, ("tasks", "points"))
     options.setdefault("pipe_radius", getattr(robot, "pipe_radius", None))
     if options["pipe_radius"] is None:
         raise ParameterError("alternative_controller: pass pipe_radius (the robot has none)")

@@ -394,7 +394,7 @@ def test_scenario_checks_controller_values_at_load(tmp_path, controller):
         load_scenario(scenario_file(tmp_path, controller=controller))
 
 
-@pytest.mark.parametrize(("duration", "dt"), [("0.001", "0.004"), ("1.0", "0.3")])
+@pytest.mark.parametrize(("duration", "dt"), [("0.001", "0.004"), ("0.05", "0.015")])
 def test_scenario_rejects_a_script_that_does_not_fit_the_time_step(tmp_path, duration, dt):
     text = scenario_file(tmp_path, duration=duration).read_text().replace("0.004", dt)
     path = tmp_path / "steps.toml"
@@ -869,3 +869,141 @@ def test_the_documented_ranges_are_the_checked_ones():
         [sys.executable, "-m", "robin_pin", "ranges"], capture_output=True, text=True, check=True
     )
     assert result.stdout.strip() == ranges_table()
+
+
+# -- issue 12, second round: what an independent attack found ------------------------------
+def test_the_longest_period_keeps_every_body_out_of_the_pipe(full_robot):
+    """Seeded random jogs at the longest accepted period (a body must not cross the safety
+    layer's influence zone in one step): the exact clearance of every group stays >= 0
+    (the probe face: within the contact allowance); a longer period is refused."""
+    from robin_pin import checks
+    from robin_pin.safety_report import CONTACT_DEPTH
+
+    dt = checks.PERIOD.upper
+    with pytest.raises(robin_pin.ParameterError, match=r"dt = 0\.1 is outside"):
+        robin_pin.JogController(full_robot, R).step(full_robot.q0, np.zeros(5), 0.1)
+    for seed in (2, 3):
+        ctrl = robin_pin.JogController(full_robot, R)
+        rng = np.random.default_rng(seed)
+        q, xdot = full_robot.q0.copy(), np.zeros(5)
+        for k in range(600):
+            if k % 25 == 0:
+                scale = np.array([0.1, 0.1, 0.05, 0.5, 0.3])
+                xdot = rng.uniform(-1, 1, 5) * scale * (rng.random(5) < 0.6)
+            q = ctrl.step(q, xdot, dt).q
+            if k % 10 == 0:
+                c = ctrl.safety_layer.clearance_at(q)
+                assert min(c.arm, c.holder, c.probe) >= 0.0, (seed, k, c)
+                assert c.contact >= -CONTACT_DEPTH, (seed, k, c)
+
+
+def test_task_limits_are_taken_and_checked(full_robot):
+    ctrl = robin_pin.JogController(full_robot, R, task_limits={"ee.z": (0.1, 0.8)})
+    q = full_robot.q0.copy()
+    z0 = ctrl.task_coordinates(q)[1]
+    limit = z0 + 0.01
+    ctrl = robin_pin.JogController(full_robot, R, task_limits={"ee.z": (0.1, limit)})
+    flagged = False
+    for _ in range(100):  # 5 cm/s towards a bound 1 cm away
+        step = ctrl.step(q, np.array([0.0, 0.05, 0.0, 0.0, 0.0]), 0.01)
+        flagged |= "ee.z" in step.safety.task_limited
+        q = step.q
+    assert flagged and ctrl.task_coordinates(q)[1] <= limit + 1e-6
+    for limits, match in (
+        ({"nope": (0, 1)}, "unknown coordinate 'nope'"),
+        ({"ee.z": (1, 0)}, "must be below upper"),
+        ({"ee.z": (0, 1e300)}, "outside its range"),
+        ([("ee.z", (0, 1))], "must be a dict"),
+    ):
+        with pytest.raises(robin_pin.ParameterError, match=match):
+            robin_pin.JogController(full_robot, R, task_limits=limits)
+
+
+def test_copies_do_not_see_later_changes_to_the_callers_arguments(full_robot):
+    import copy
+
+    obstacles = [robin_pin.CircularObstacle(0.2, 0.4, 0.05)]
+    locked, weights = ["joint_5"], np.full(5, 2.0)
+    original = robin_pin.JogController(
+        full_robot, R, obstacles, locked_joints=locked, height_weights=weights
+    )
+    obstacles.append(robin_pin.CircularObstacle(-0.1, 0.45, 0.04))
+    locked.append("joint_3")
+    weights[:] = 1e300
+    twin = copy.deepcopy(original)
+    qa = qb = full_robot.q0.copy()
+    for _ in range(30):
+        xdot = np.array([0.03, 0.02, 0.0, 0.1, 0.0])
+        a, b = original.step(qa, xdot, 0.01), twin.step(qb, xdot, 0.01)
+        np.testing.assert_array_equal(a.q, b.q)
+        qa, qb = a.q, b.q
+
+
+def test_load_returns_geometry_of_its_own(full_robot):
+    first = robin_pin.load()
+    shape = first.collision_model.geometryObjects[25].geometry
+    radius = shape.radius
+    shape.radius = 0.5
+    assert robin_pin.load().collision_model.geometryObjects[25].geometry.radius == radius
+    ctrl = robin_pin.JogController(first, R, safety=None)  # built from the edited robot
+    first.collision_model.geometryObjects[25].geometry.radius = 0.7
+    assert ctrl._owned.collision.geometryObjects[25].geometry.radius == 0.5
+
+
+def test_a_guard_cannot_move_the_step_past_a_limit(full_robot):
+    from robin_pin.jog import GuardReport
+
+    class Writing:
+        def check(self, q, q_next):
+            q_next[0] = 1e3
+            q[:] = math.nan
+            return GuardReport(1.0, 1.0, "")
+
+    ctrl = robin_pin.JogController(full_robot, R, guard=Writing())
+    step = ctrl.step(full_robot.q0, np.array([0.02, 0, 0, 0, 0]), 0.01)
+    assert np.all(step.q <= ctrl.upper) and np.isfinite(step.q).all()
+
+
+@pytest.mark.parametrize("scale", ["0.5", True, np.array([0.5]), None])
+def test_a_guard_report_scale_that_is_not_a_number_is_refused(full_robot, scale):
+    from robin_pin.jog import GuardReport
+
+    class Bad:
+        def check(self, q, q_next):
+            return GuardReport(scale, 1.0, "")
+
+    ctrl = robin_pin.JogController(full_robot, R, guard=Bad())
+    with pytest.raises(robin_pin.ParameterError, match="must return a GuardReport"):
+        ctrl.step(full_robot.q0, np.zeros(5), 0.01)
+
+
+def test_arguments_of_the_wrong_kind_are_parameter_errors(full_robot, mounted_alternative):
+    conventional = robin_pin.load("conventional")
+    for call, match in (
+        (lambda: robin_pin.JogController(full_robot, R, joint_weights=5.0), "joint_weights"),
+        (lambda: robin_pin.JogController(full_robot, R, tasks=1), "tasks must be a sequence"),
+        (
+            lambda: robin_pin.conventional_controller(conventional, R, tasks=[]),
+            "conventional_controller sets tasks itself",
+        ),
+        (
+            lambda: robin_pin.alternative_controller(mounted_alternative, points=()),
+            "alternative_controller sets points itself",
+        ),
+    ):
+        with pytest.raises(robin_pin.ParameterError, match=match):
+            call()
+
+
+@pytest.mark.parametrize("x", [1e200, 1e4, -2e3])
+def test_developed_view_refuses_a_placement_kilometres_away(x):
+    placement = pin.SE3(np.eye(3), np.array([x, 0.0, 0.1]))
+    with pytest.raises(robin_pin.ConfigurationError, match="outside its range"):
+        robin_pin.developed_view(placement, R)
+
+
+def test_load_refuses_a_base_kilometres_away_and_limits_without_home():
+    with pytest.raises(robin_pin.ParameterError, match=r"base translation .* outside"):
+        robin_pin.load("alternative", base=pin.SE3(np.eye(3), np.array([1e300, 0.0, 0.0])))
+    with pytest.raises(robin_pin.ParameterError, match="home posture has joint_2"):
+        robin_pin.load(arm_limit=0.01)
