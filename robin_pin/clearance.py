@@ -40,7 +40,7 @@ from __future__ import annotations
 import math
 import types
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import coal
 import numpy as np
@@ -267,6 +267,16 @@ class Clearance:
     # geometry -> link, set by ClearanceModel (not part of the value)
     _links: Mapping[str, str] = field(default_factory=dict, repr=False, compare=False)
 
+    def __reduce__(self) -> tuple:
+        """Copies and pickles: the read-only mappings are passed as dicts."""
+        values = [getattr(self, f.name) for f in fields(self)]
+        return (_clearance, tuple(dict(v) if isinstance(v, Mapping) else v for v in values))
+
+
+def _clearance(*values: object) -> Clearance:
+    """A :class:`Clearance` of the field values of another, its mappings read-only."""
+    return Clearance(*(types.MappingProxyType(v) if isinstance(v, dict) else v for v in values))
+
 
 @dataclass(frozen=True)
 class ClearanceTrace:
@@ -330,10 +340,13 @@ class ClearanceModel:
             )
         if not isinstance(environment, Environment):
             raise ParameterError(f"environment must be an Environment, got {environment!r}")
-        self.model = robot.model
+        # its own copies of the robot (later changes to the caller's do not reach it; copies
+        # and pickles are built anew from them, :meth:`__reduce__`)
+        self.model = pin.Model(robot.model)
         self.data = self.model.createData()
         self.environment = environment
-        robot_geometry = robot.collision_model
+        robot_geometry = robot.collision_model.clone()
+        self._robot_geometry = robot_geometry
         if robot_geometry.ngeoms == 0:
             raise ParameterError(f"robot {self.model.name!r} has no collision geometry")
         links = {g.name: _link_of(self.model, g) for g in robot_geometry.geometryObjects}
@@ -343,8 +356,10 @@ class ClearanceModel:
             raise ParameterError(f"robot geometry named like environment objects: {clash}")
         excluded = self._exclusions(exclude)
         self.excluded: frozenset[tuple[str, str]] = frozenset(excluded)
+        # ``exclude`` as given, checked (None: the default for the links the robot has)
+        self._exclude = None if exclude is None else sorted(excluded)
 
-        geometry = robot_geometry.copy()
+        geometry = robot_geometry.clone()
         geometry.removeAllCollisionPairs()
         robot_ids = list(range(geometry.ngeoms))
         env_ids = [
@@ -368,6 +383,22 @@ class ClearanceModel:
         self._pair_objects = [o for _, o in self.pairs]
         self._link_index = {name: k for k, name in enumerate(self.links)}
         self._object_index = {name: k for k, name in enumerate(environment.names)}
+
+    def __reduce__(self) -> tuple:
+        """Copies and pickles are built anew from the model's own robot model, collision
+        model (cloned: a copy shares no shapes), environment and exclusions, and given its
+        coal state (the warm starts of every pair): they compute the same distances, bit
+        for bit (a ``pin.GeometryData`` does not pickle, its serialised text does)."""
+        return (
+            _rebuild_clearance_model,
+            (
+                pin.Model(self.model),
+                self._robot_geometry.clone(),
+                self.environment,
+                self._exclude,
+                self.geometry_data.saveToString(),
+            ),
+        )
 
     def _exclusions(self, exclude) -> set[tuple[str, str]]:
         objects = self.environment.names
@@ -505,6 +536,20 @@ class ClearanceModel:
             links=self.links,
             per_link=per_link,
         )
+
+
+def _rebuild_clearance_model(
+    model: pin.Model,
+    collision: pin.GeometryModel,
+    environment: Environment,
+    exclude: list[tuple[str, str]] | None,
+    state: str,
+) -> ClearanceModel:
+    """A :class:`ClearanceModel` built from the parts of another
+    (:meth:`ClearanceModel.__reduce__`), with its coal state ``state``."""
+    clearance = ClearanceModel(pin.RobotWrapper(model, collision, None), environment, exclude)
+    clearance.geometry_data.loadFromString(state)
+    return clearance
 
 
 class ClearanceGuard:

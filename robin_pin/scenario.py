@@ -80,8 +80,11 @@ OBSTACLE_KEYS = {
 #: Obstacle shapes of a scenario file: the report's circle or the exact inlet envelope.
 SHAPES = {"circle": CircularObstacle, "inlet": InletObstacle}
 #: Most control steps a scenario's script may take (its planned steps, :attr:`Scenario.steps`;
-#: a scripted run takes exactly these).
-MAX_STEPS = 10_000_000
+#: a scripted run takes exactly these): 20 min at dt = 4 ms. A scripted run keeps about 2.3 kB
+#: per step (the runs with and without the null-space term, the CSV and the plots: measured
+#: with /usr/bin/time on ``jog_demo.py --script``; 0.3 GB without steps), so that the longest
+#: run stays under about 1 GB (a script of 300,000 steps peaked at 0.97 GB).
+MAX_STEPS = 300_000
 #: Largest scenario file read [bytes] (10,000 obstacles take about 0.6 MB).
 MAX_FILE_BYTES = 16 * 1024 * 1024
 #: Most ``[[obstacles]]``, ``[[scene]]`` tables and ``[[script]]`` segments of a scenario.
@@ -242,7 +245,7 @@ class Scenario:
         parameters = {}
         if self.variant == "full":  # the robot may have other cells than the scenario says
             parameters = {**self.robot_parameters, "cells": (model.nq - 7) // 2}
-        return start_for(controller, parameters, self.start, f"{self.source}: start")
+        return start_for(controller, parameters, self.start, f"{self.source}: start", self.variant)
 
 
 def _where(source: str, key: str) -> str:
@@ -644,7 +647,8 @@ def _check_script(source: str, scenario: Scenario) -> None:
     if total > MAX_STEPS:
         raise ScenarioError(
             f"{source}: script duration {scenario.duration!r} s is {total:.3g} steps of "
-            f"{scenario.dt!r} s; at most {MAX_STEPS} steps"
+            f"controller.dt = {scenario.dt!r} s; at most {MAX_STEPS} steps "
+            f"({MAX_STEPS * scenario.dt:g} s at this dt)"
         )
 
 

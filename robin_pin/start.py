@@ -44,11 +44,25 @@ def is_default_robot(parameters: dict[str, object]) -> bool:
     )
 
 
-def check_start(controller: JogController, q: np.ndarray, source: str = "start") -> None:
+#: What to do about a blocked start, by where the start came from (the end of the message of
+#: :func:`check_start`; never a suggestion of what is already set).
+GIVEN_HINT = 'choose another start.q, or start.q = "home" to compute one'
+GIVEN_HOME_HINT = 'choose another start.q, or start.q = "home" for the SRDF home'
+HOME_HINT = 'start.q = "home" is the SRDF home of this robot: give a start.q'
+MOUNTED_HINT = (
+    'start.q = "home" is the SRDF home of the chain on its robot.base: give a start.q, or a '
+    "robot.base that mounts the chain outside the pipe"
+)
+COMPUTED_HINT = 'no clear start was computed for start.q = "home": give a start.q'
+
+
+def check_start(
+    controller: JogController, q: np.ndarray, source: str = "start", hint: str = GIVEN_HINT
+) -> None:
     """Raise a ScenarioError naming the body, the obstacle and the depth [mm] if a body is
     inside the main pipe (the probe face: deeper than
     :data:`robin_pin.safety_report.CONTACT_DEPTH`), an inlet, a scene obstacle or another
-    body at ``q``."""
+    body at ``q``; the message ends with ``hint`` in parentheses."""
     layer = controller.safety_layer
     if layer is None:
         return
@@ -63,7 +77,7 @@ def check_start(controller: JogController, q: np.ndarray, source: str = "start")
         k = int(np.argmin(np.where(inside, distances, np.inf)))
         raise ScenarioError(
             f"{source}: {layer.pair_names[k]} {1000.0 * -distances[k]:.1f} mm inside at the "
-            'start configuration (choose another start.q, or start.q = "home" to compute one)'
+            f"start configuration ({hint})"
         )
 
 
@@ -158,7 +172,7 @@ def computed_start(
             best, best_depth = q, depth
     if best is None:
         raise ScenarioError(f"{source}: no start configuration found for this robot")
-    check_start(controller, best, source)
+    check_start(controller, best, source, COMPUTED_HINT)
     return best
 
 
@@ -167,15 +181,25 @@ def start_for(
     parameters: dict[str, object],
     start: str | Sequence[float] | np.ndarray,
     source: str = "start",
+    variant: str = "full",
 ) -> np.ndarray:
     """The start configuration (n,) [rad] of a scenario: ``start`` given (checked), or
-    ``"home"``: the SRDF's for the default robot, computed otherwise; every start checked
-    in 3D (:func:`check_start`)."""
+    ``"home"``: the SRDF's for the default robot and for the alternative chain (``variant``
+    ``"alternative"``: its joint angles on whatever ``robot.base`` it is mounted), computed
+    otherwise; every start checked in 3D (:func:`check_start`, its hint telling what to
+    change)."""
+    computes = (
+        variant != "alternative"
+        and controller.safety_layer is not None
+        and not is_default_robot(parameters)
+    )
     if not isinstance(start, str):
         q = np.asarray(start, dtype=float)
-    elif controller.safety_layer is not None and not is_default_robot(parameters):
+        hint = GIVEN_HINT if computes else GIVEN_HOME_HINT
+    elif computes:
         return computed_start(controller, parameters, source)
     else:
         q = controller.model.referenceConfigurations["home"].copy()
-    check_start(controller, q, source)
+        hint = MOUNTED_HINT if variant == "alternative" else HOME_HINT
+    check_start(controller, q, source, hint)
     return q

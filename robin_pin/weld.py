@@ -40,9 +40,11 @@ Every number is checked against a documented physical range (:data:`SPACING` and
 here, the rest from :mod:`robin_pin.checks`), and the sizes derived from them are bounded: a
 path has at most :data:`MAX_SAMPLES` samples and an inspection at most
 :data:`MAX_PLANNED_STEPS` planned control steps (both refused before anything is sampled or
-run, naming the values), and a tracked trajectory that is not done after
-:data:`MAX_STRETCH` times its planned duration is cut off there, the cut reported
-(:attr:`Tracking.cut_off`, the report's ``time.cut_off``).
+run, naming the values; a weld's heading turn at ``alpha_rate`` counts too), and a tracked
+trajectory that is not done after :data:`MAX_STRETCH` times its planned duration, or an
+inspection after :data:`MAX_TRACKED_STEPS` control steps (its memory: about 3.3 kB a step),
+is cut off there, the cut reported (:attr:`Tracking.cut_off`, the report's
+``time.cut_off``).
 """
 
 from __future__ import annotations
@@ -113,8 +115,15 @@ STRETCH = Range(1.0, 1000.0, "")
 MAX_STRETCH = 10.0
 #: Most samples of a path (weld, raster, start-up move, transit arc) or coverage bins.
 MAX_SAMPLES = 1_000_000
-#: Most planned control steps of one inspection (start-up and weld): 66 min at dt = 4 ms.
-MAX_PLANNED_STEPS = 1_000_000
+#: Most planned control steps of one inspection (start-up and weld): 10 min at dt = 4 ms.
+#: An inspection keeps about 3.3 kB per control step it tracks (its rows, the trajectory
+#: arrays, the clearances and the report: measured with /usr/bin/time on the girth weld), so
+#: the plans and :data:`MAX_TRACKED_STEPS` keep one under about 1 GB with the robot loaded.
+MAX_PLANNED_STEPS = 150_000
+#: Most control steps one inspection tracks (start-up and weld together, however slowed
+#: down): beyond it the trajectory is cut off like one not done in :data:`MAX_STRETCH` times
+#: its plan, and reported (13.3 min at dt = 4 ms; about 0.7 GB of rows).
+MAX_TRACKED_STEPS = 200_000
 #: Most approach points of a weld.
 MAX_APPROACH = 100
 #: Elements of the (obstacle, row, point) arrays of :func:`chain_clearances` at a time.
@@ -688,7 +697,9 @@ class TimeLaw:
 
 def time_law(path: WeldPath, law: TimeLaw) -> np.ndarray:
     """Planned times (N,) [s] of the path samples: as fast as the probe speed, heading rate
-    and acceleration limits allow, at rest at every break (corners, ends)."""
+    and acceleration limits allow, at rest at every break (corners, ends). No interval is
+    planned faster than its limits: it takes at least its (l, z, h) length / ``speed`` and
+    its heading change / ``alpha_rate``."""
     ds = np.diff(path.s)
     dlzh = np.linalg.norm(np.diff(path.x[:, :3], axis=0), axis=1)
     dalpha = np.abs(np.diff(path.x[:, 3]))
@@ -707,8 +718,14 @@ def time_law(path: WeldPath, law: TimeLaw) -> np.ndarray:
     for i in range(len(v) - 2, -1, -1):
         v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + a2 * ds[i]))
     mean = 0.5 * (v[:-1] + v[1:])
-    # an interval between two stops: accelerate and brake (triangle profile)
-    dt = np.where(mean > 0, ds / np.maximum(mean, 1e-300), 2.0 * np.sqrt(ds / law.acceleration))
+    # an interval between two stops: accelerate and brake (a triangle profile), with a cruise
+    # at the interval's speed limit where the triangle's peak would pass it (a trapezoid)
+    peak = np.sqrt(law.acceleration * ds)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        stops = np.where(
+            peak <= cap, 2.0 * np.sqrt(ds / law.acceleration), ds / cap + cap / law.acceleration
+        )
+    dt = np.where(mean > 0, ds / np.maximum(mean, 1e-300), stops)
     return np.concatenate([[0.0], np.cumsum(dt)])
 
 
@@ -786,6 +803,7 @@ def follow(
     recovery: float = 1.0,
     lost_error: float = 1e-3,
     max_stretch: float = MAX_STRETCH,
+    max_steps: int | None = None,
 ) -> Tracking:
     """Track ``path`` with its planned ``times`` (N,) [s] from configuration ``q`` with the
     controller's closed-loop following, one ``controller.step(q, xdot_d, dt, target=x_d)``
@@ -806,9 +824,10 @@ def follow(
     Slowing down cannot bring back a path that is out of reach: with a position error above
     ``lost_error`` [m] rules (2) and (3) are off. The trajectory ends after ``max_stretch``
     times the planned duration (at least one control period; rounded up to whole periods)
-    even if the path is not done: :attr:`Tracking.s` then ends short of it and
-    :attr:`Tracking.cut_off` says why. The plan may have at most :data:`MAX_PLANNED_STEPS`
-    control steps."""
+    even if the path is not done, and after ``max_steps`` control steps (default and at most
+    :data:`MAX_TRACKED_STEPS`, which bounds its memory) at the latest: :attr:`Tracking.s` then
+    ends short of it and :attr:`Tracking.cut_off` says why. The plan may have at most
+    :data:`MAX_PLANNED_STEPS` control steps."""
     start = _time.perf_counter()
     if not isinstance(path, WeldPath):
         raise ParameterError(f"path must be a WeldPath, got {show(path)}")
@@ -819,6 +838,13 @@ def follow(
     lost_error = real("lost_error", lost_error, positive=True, within=DISTANCE)
     max_stretch = real("max_stretch", max_stretch, within=STRETCH)
     start_time = real("start_time", start_time, non_negative=True)
+    max_steps = MAX_TRACKED_STEPS if max_steps is None else max_steps
+    if isinstance(max_steps, bool) or not isinstance(max_steps, int | np.integer):
+        raise ParameterError(f"max_steps must be an int, got {show(max_steps)}")
+    if not 0 <= max_steps <= MAX_TRACKED_STEPS:
+        raise ParameterError(
+            f"max_steps = {max_steps!r} is outside its range [0, {MAX_TRACKED_STEPS}]"
+        )
     times = np.asarray(times, dtype=float)
     if times.shape != path.s.shape or not np.all(np.isfinite(times)) or np.any(np.diff(times) < 0):
         raise ParameterError(
@@ -840,7 +866,8 @@ def follow(
         return s, path.at(s)
 
     # a plan shorter than a control period counts as one period
-    limit = math.ceil(max_stretch * max(planned, 1.0) - 1e-9)
+    stretched = math.ceil(max_stretch * max(planned, 1.0) - 1e-9)
+    limit = min(stretched, int(max_steps))
     vmax = controller.velocity_limit
     threshold, max_damping = controller.damping_threshold, controller.max_damping
     layer = controller.safety_layer
@@ -887,11 +914,19 @@ def follow(
         q = step.q
     cut_off = ""
     if tau < duration - 1e-12:
-        cut_off = (
-            f"{'the start-up move' if startup else 'the path'} was not done after "
-            f"{max_stretch:g} times its planned {duration:.3g} s ({len(rows)} steps of {dt:g} s): "
-            f"cut off at {float(np.interp(tau, times, path.s)):.4g} of {float(path.s[-1]):.4g} m"
-        )
+        what = "the start-up move" if startup else "the path"
+        at = f"cut off at {float(np.interp(tau, times, path.s)):.4g} of {float(path.s[-1]):.4g} m"
+        if len(rows) < stretched:  # the step cap came first
+            cut_off = (
+                f"{what} was not done after {len(rows)} steps of {dt:g} s, the most it was "
+                f"given (an inspection tracks at most {MAX_TRACKED_STEPS} in all; planned "
+                f"{duration:.3g} s): {at}"
+            )
+        else:
+            cut_off = (
+                f"{what} was not done after {max_stretch:g} times its planned {duration:.3g} s "
+                f"({len(rows)} steps of {dt:g} s): {at}"
+            )
     # the last row: where the trajectory ends, at rest
     end_s, end_x = target_at(np.array([min(tau, duration)]))
     previous = rows[-1][3] if rows else None
@@ -1281,8 +1316,10 @@ def inspect_weld(
     :class:`robin_pin.Scenario`, developed-view mode), from configuration ``q`` (default the
     scenario's start): the start-up move to the start of the path, then the path; the
     obstacle avoidance of the controller is on throughout. Each of the two is cut off if it
-    is not done after :data:`MAX_STRETCH` times its planned duration (reported); a plan of
-    more than :data:`MAX_PLANNED_STEPS` control steps is refused (ParameterError)."""
+    is not done after :data:`MAX_STRETCH` times its planned duration, and the inspection
+    after :data:`MAX_TRACKED_STEPS` control steps in all (reported); a plan of more than
+    :data:`MAX_PLANNED_STEPS` control steps is refused (ParameterError, not naming the weld:
+    the caller does)."""
     settings = settings or InspectionSettings()
     if not isinstance(weld, Weld):
         raise ParameterError(f"weld must be a Weld, got {show(weld)}")
@@ -1320,17 +1357,21 @@ def inspect_weld(
     startup_times, weld_times = time_law(startup, transit), time_law(path, law)
     planned = float(startup_times[-1] + weld_times[-1])
     if not planned / dt <= MAX_PLANNED_STEPS:
-        raise ParameterError(
-            f"weld {weld.name!r}: the plan is {planned:.6g} s (start-up {startup.s[-1]:.4g} m at "
+        raise ParameterError(  # the caller names the weld
+            f"the plan is {planned:.6g} s (start-up {startup.s[-1]:.4g} m at "
             f"{transit.speed!r} m/s, weld path {path.s[-1]:.4g} m at speed {law.speed!r} m/s), "
             f"{planned / dt:.3g} control steps of dt = {dt!r} s; at most {MAX_PLANNED_STEPS}"
         )
     controller.reset()
     share = settings.joint_speed_share
-    first = follow(controller, q, startup, startup_times, dt, startup=True, joint_speed_share=share)
+    first = follow(
+        controller, q, startup, startup_times, dt, startup=True, joint_speed_share=share,
+        max_steps=MAX_TRACKED_STEPS,
+    )  # fmt: skip
     second = follow(
         controller, first.q[-1], path, weld_times, dt,
         start_time=float(first.times[-1]), joint_speed_share=share,
+        max_steps=max(0, MAX_TRACKED_STEPS - (len(first.times) - 1)),
     )  # fmt: skip
     tracking = _concat(first, second)
     clearances = chain_clearances(robot.model, tracking.q, radius, obstacles)
@@ -1926,6 +1967,62 @@ def _check_size(where: str, weld: Weld, scenario: Any, settings: InspectionSetti
             f"{travel / speed:.6g} s, {steps:.3g} control steps of dt = {scenario.dt!r} s; at "
             f"most {MAX_PLANNED_STEPS}"
         )
+    turn = heading_turn(weld, R, scenario.obstacles, spacing)
+    seconds = turn / settings.alpha_rate
+    if not seconds / scenario.dt <= MAX_PLANNED_STEPS:
+        raise ScenarioError(
+            f"{where}: the probe heading turns {turn:.4g} rad along the weld; at the heading "
+            f"rate alpha_rate = {settings.alpha_rate!r} rad/s that takes at least "
+            f"{seconds:.6g} s, {seconds / scenario.dt:.3g} control steps of dt = "
+            f"{scenario.dt!r} s; at most {MAX_PLANNED_STEPS}"
+        )
+
+
+def heading_turn(
+    weld: Weld,
+    pipe_radius: float,
+    obstacles: Sequence[CircularObstacle] = (),
+    spacing: float = 5e-4,
+) -> float:
+    """A lower bound [rad] of the heading change along the path of ``weld``
+    (:func:`plan_path`), from its centreline alone: the probe heading follows the weld
+    tangent (alpha = tangent + heading), so the path turns by at least the tangent's net
+    change (a full turn round a saddle, 0 on a straight weld), unless an inlet blocks an end
+    of the path (samples there are dropped), when 0 is returned. Its
+    :func:`time_law` takes at least this / ``alpha_rate``."""
+    try:
+        line = weld.geometry.centreline(pipe_radius, spacing)
+    except ParameterError:
+        return 0.0
+    tangent = np.unwrap(line.tangent)
+    turn = abs(float(tangent[-1] - tangent[0]))
+    if turn < 1e-9:
+        return 0.0
+    half = 0.5 * weld.pattern.band_width if weld.pattern.kind == "raster" else 0.0
+    ends = np.array([0, -1])
+    for offset in (weld.standoff - half, weld.standoff + half):  # the ends of the path
+        l = line.l[ends] + offset * np.sin(line.tangent[ends])
+        z = line.z[ends] - offset * np.cos(line.tangent[ends])
+        if np.any(_inside(l, z, tuple(obstacles), pipe_radius) >= 0):
+            return 0.0
+    return turn
+
+
+def _hold(controller: object) -> float:
+    """The duration [s] of the hold that stands for a missing ``[[script]]``: whole control
+    periods of the file's ``controller.dt`` (default 4 ms), at least 1 ms (the smallest
+    :data:`robin_pin.checks.DURATION`), so that it loads for any dt in ``PERIOD``; a dt that
+    is not a number in range gives 4 ms (the controller.dt error is the one reported)."""
+    dt = controller.get("dt", 0.004) if isinstance(controller, dict) else 0.004
+    if isinstance(dt, bool) or not isinstance(dt, int | float):
+        return 0.004
+    if not PERIOD.lower <= dt <= PERIOD.upper:  # before float(): an int of 400 digits
+        return 0.004
+    dt = float(dt)
+    steps = math.ceil(DURATION.lower / dt * (1.0 - 1e-9))
+    if steps * dt < DURATION.lower:
+        steps += 1
+    return steps * dt
 
 
 def _load(raw: dict[str, Any], source: str) -> WeldScenario:
@@ -1943,8 +2040,7 @@ def _load(raw: dict[str, Any], source: str) -> WeldScenario:
         raise ScenarioError(f"{source}: controller.mode must be 'developed_view' for welds")
     raw.setdefault("name", Path(source).stem)
     if "script" not in raw:
-        dt = controller.get("dt", 0.004) if isinstance(controller, dict) else 0.004
-        raw["script"] = [{"duration": dt, "xdot": [0.0, 0.0, 0.0, 0.0]}]
+        raw["script"] = [{"duration": _hold(controller), "xdot": [0.0, 0.0, 0.0, 0.0]}]
     scenario = parse_scenario(raw, source)
     welds = tuple(
         _weld(source, f"welds[{i}]", table, scenario.obstacles) for i, table in enumerate(welds_raw)
@@ -1982,6 +2078,7 @@ __all__ = [
     "coverage",
     "follow",
     "format_report",
+    "heading_turn",
     "inspect_weld",
     "inspection_report",
     "load_weld_scenario",

@@ -34,8 +34,10 @@ from robin_pin.weld import (
     ScanPattern,
     TimeLaw,
     Weld,
+    WeldPath,
     follow,
     format_report,
+    heading_turn,
     inspect_weld,
     inspection_report,
     load_weld_scenario,
@@ -102,9 +104,139 @@ def test_a_slow_weld_in_range_whose_plan_is_too_long_is_refused_at_load(tmp_path
 def test_a_plan_of_too_many_steps_is_refused_before_it_runs(welds, robot):
     weld = Weld("slow", LongitudinalWeld(-0.45, 0.2, 0.4), speed=1e-5, heading=math.pi / 2)
     start = time.perf_counter()
-    with pytest.raises(ParameterError, match=r"weld 'slow'.*speed 1e-05 m/s.*control steps"):
+    with pytest.raises(ParameterError, match=r"speed 1e-05 m/s.*control steps") as raised:
         inspect_weld(welds.scenario, weld, robot, welds.settings)
     assert time.perf_counter() - start < 30.0  # refused from the plan, nothing tracked
+    # the program prefixes the weld's name: the library's message does not name it again
+    assert str(raised.value).startswith("the plan is ") and "'slow'" not in str(raised.value)
+
+
+def test_a_slow_heading_rate_is_refused_at_load_naming_the_weld_once(tmp_path):
+    """Issue 12: alpha_rate = 0.001 on the saddle weld was refused 8 s in, after the plan
+    was computed, its message naming the weld twice. A saddle turns the heading by 2 pi: at
+    0.001 rad/s that is at least 6283 s, refused at load."""
+    path = write(tmp_path, edit(WELDS, "alpha_rate = 0.5 ", "alpha_rate = 0.001 "))
+    start = time.perf_counter()
+    with pytest.raises(ScenarioError) as raised:
+        load_weld_scenario(path)
+    assert time.perf_counter() - start < 5.0
+    message = str(raised.value)
+    assert message.startswith(f"{path}: welds[1] ('saddle_inlet_0'): the probe heading turns")
+    assert message.count("saddle_inlet_0") == 1
+    assert "alpha_rate = 0.001 rad/s" in message and "6283.19 s" in message
+    assert f"at most {MAX_PLANNED_STEPS}" in message
+
+
+def test_the_heading_bound_at_load_is_a_lower_bound_of_the_plan(welds):
+    """heading_turn / alpha_rate never exceeds the planned duration of a weld's path (the
+    time law keeps every interval within the heading rate), for the shipped welds, their
+    reverses and rasters; an inlet at an end of the path switches the bound off."""
+    sc, st = welds.scenario, welds.settings
+    law = TimeLaw(st.speed, st.alpha_rate, st.acceleration)
+    saddle = welds.weld("saddle_inlet_0")
+    raster = dataclasses.replace(saddle, pattern=ScanPattern("raster", 0.02, 0.01), standoff=0.07)
+    variants = [
+        *((weld, st.spacing) for weld in welds.welds),
+        (dataclasses.replace(saddle, reverse=True), st.spacing),
+        (raster, st.spacing),
+        # strokes a sample apart: two-sample moves between two stops
+        (dataclasses.replace(raster, pattern=ScanPattern("raster", 0.02, 0.001)), 0.002),
+    ]
+    for weld, spacing in variants:
+        turn = heading_turn(weld, sc.pipe_radius, sc.obstacles, spacing)
+        path = plan_path(weld, sc.pipe_radius, sc.obstacles, spacing, st.bypass_clearance)
+        alpha = path.x[:, 3]
+        assert turn <= np.abs(np.diff(alpha)).sum() + 1e-9, weld.name
+        assert turn / law.alpha_rate <= time_law(path, law)[-1] + 1e-9, weld.name
+        assert turn == pytest.approx(2 * math.pi if weld.kind == "saddle" else 0.0)
+    # a saddle starting (and ending) inside another inlet: ends dropped, no bound
+    geometry = dataclasses.replace(saddle.geometry, start_deg=-90.0)
+    blocker = robin_pin.CircularObstacle(
+        l=saddle.geometry.l, z=saddle.geometry.z - 0.05 - 0.055, radius=0.02
+    )
+    weld = dataclasses.replace(saddle, geometry=geometry)
+    assert heading_turn(weld, sc.pipe_radius, (*sc.obstacles, blocker), st.spacing) == 0.0
+
+
+def test_time_law_between_two_stops_keeps_the_limits():
+    """An interval between two stops (two samples, both breaks) took 2 sqrt(ds / a)
+    whatever its heading change or speed limit; it now takes at least its heading change
+    / alpha_rate and its length / speed."""
+    law = TimeLaw(speed=0.01, alpha_rate=0.1, acceleration=10.0)
+    x = np.array([[0.0, 0.0, 0.03, 0.0], [0.001, 0.0, 0.03, 1.0]])
+    path = WeldPath(
+        s=np.array([0.0, 0.001]), x=x, u=np.zeros(2), inspect=np.ones(2, bool), breaks=(0, 1)
+    )
+    assert time_law(path, law)[-1] >= 1.0 / 0.1
+    x = np.array([[0.0, 0.0, 0.03, 0.0], [0.1, 0.0, 0.03, 0.0]])
+    path = dataclasses.replace(path, x=x, s=np.array([0.0, 0.1]))
+    assert time_law(path, law)[-1] == pytest.approx(0.1 / 0.01 + 0.01 / 10.0)  # trapezoid
+    slow = TimeLaw(speed=10.0, alpha_rate=100.0, acceleration=0.1)
+    assert time_law(path, slow)[-1] == pytest.approx(2.0 * math.sqrt(0.1 / 0.1))  # triangle
+
+
+TINY = """
+[robot]
+pipe_radius = 0.203
+[controller]
+dt = {dt}
+[[welds]]
+name = "tiny"
+kind = "longitudinal"
+l = -0.45
+z_start = 0.20
+z_end = 0.2005
+speed = 0.05
+"""
+
+
+@pytest.mark.parametrize("dt", [1e-5, 1e-3 / 3, 5e-4, 9.9e-4, 1e-3, 0.004, 0.0137, 0.02])
+def test_a_weld_file_without_a_script_loads_at_any_dt_in_range(tmp_path, dt):
+    """Issue 12: without [[script]] the one-step hold of duration dt was refused below
+    1 ms (script[0].duration, a key not in the file). Now whole periods, >= 1 ms."""
+    loaded = load_weld_scenario(write(tmp_path, TINY.format(dt=repr(dt))))
+    assert loaded.scenario.dt == dt
+    (hold,) = loaded.scenario.script
+    assert hold.duration >= 1e-3 and not np.any(hold.xdot)
+    assert loaded.scenario.steps == round(hold.duration / dt) >= 1
+    assert abs(loaded.scenario.steps * dt - hold.duration) < 1e-12
+
+
+@pytest.mark.parametrize("dt", ["5e-6", "0.05", "true", '"fast"', "1" + "0" * 400])
+def test_a_bad_dt_of_a_weld_file_without_a_script_names_controller_dt(tmp_path, dt):
+    with pytest.raises(ScenarioError) as raised:
+        load_weld_scenario(write(tmp_path, TINY.format(dt=dt)))
+    assert "controller.dt" in str(raised.value) and "script" not in str(raised.value)
+
+
+def test_an_inspection_tracks_at_most_max_tracked_steps(welds, robot, monkeypatch):
+    """The whole inspection (start-up and weld together) stops at MAX_TRACKED_STEPS, cut
+    off and reported, whatever the stretch allows; follow takes a smaller max_steps."""
+    scenario = welds.scenario
+    controller = scenario.controller(robot)
+    q = scenario.start_configuration(robot, controller)
+    weld = tiny_weld(controller, q)
+    monkeypatch.setattr(robin_pin.weld, "MAX_TRACKED_STEPS", 10)
+    inspection = inspect_weld(scenario, weld, robot, welds.settings, q=q, controller=controller)
+    tracking = inspection.tracking
+    assert len(tracking.times) == 10 + 1  # the steps and the end row
+    assert "the most it was given" in tracking.cut_off
+    assert inspection_report(inspection)["time"]["cut_off"]
+    x0 = controller.task_coordinates(q)[:4]
+    path = startup_path(x0, x0 + np.array([2e-3, 0.0, 0.0, 0.0]), R, spacing=1e-4)
+    times = time_law(path, TimeLaw(speed=1e-3))
+    short = follow(controller, q, path, times, scenario.dt, max_steps=5)
+    assert len(short.times) == 6 and "after 5 steps" in short.cut_off
+    with pytest.raises(ParameterError, match="max_steps"):
+        follow(controller, q, path, times, scenario.dt, max_steps=11)
+
+
+def test_the_memory_caps_keep_a_run_under_about_a_gigabyte():
+    """Measured per step (docs): a scripted run about 2.3 kB, an inspection about 3.3 kB;
+    the robot, the kernels and Python take about 0.3 GB."""
+    assert robin_pin.scenario.MAX_STEPS * 2.3e3 + 0.3e9 <= 1.0e9
+    assert robin_pin.weld.MAX_TRACKED_STEPS * 3.3e3 + 0.3e9 <= 1.0e9
+    assert robin_pin.weld.MAX_PLANNED_STEPS <= robin_pin.weld.MAX_TRACKED_STEPS
 
 
 def tiny_weld(controller, q) -> Weld:

@@ -427,3 +427,151 @@ def test_dense_scenario_is_shipped_and_starts_clear():
     assert scenario.controller(robot).objective_terms(q).min_clearance > 0
     c = ClearanceModel(robot, Environment.from_scenario(scenario)).distances(q)
     assert c.inlet_distance > 0
+
+
+# -- copies and pickles (issue 12) ------------------------------------------------------------
+
+
+def _copies(obj):
+    """The original, its deepcopy and its pickle round trip."""
+    import copy
+    import pickle
+
+    return [obj, copy.deepcopy(obj), pickle.loads(pickle.dumps(obj))]
+
+
+def _jog(rng, controllers, q, steps, guards=()):
+    """Step every controller from ``q`` with the same seeded commands; every step and every
+    report of the standalone ``guards`` (checking the first controller's steps) must agree
+    bit for bit."""
+    qs = [q] * len(controllers)
+    for _ in range(steps):
+        xdot = rng.uniform(-0.05, 0.05, 4)
+        results = [c.step(qq, xdot, 0.004) for c, qq in zip(controllers, qs, strict=True)]
+        for r in results[1:]:
+            assert np.array_equal(r.q, results[0].q)
+            assert np.array_equal(r.qdot, results[0].qdot)
+            assert r.guard == results[0].guard
+        reports = [g.check(qs[0], results[0].q) for g in guards]
+        assert all(r == reports[0] for r in reports[1:])
+        if guards:
+            distances = [g.model.pair_distances(results[0].q) for g in guards]
+            assert all(np.array_equal(d, distances[0]) for d in distances[1:])
+        qs = [r.q for r in results]
+    return qs[0]
+
+
+def test_a_clearance_guard_and_a_controller_with_one_copy_and_pickle(full_robot):
+    """copy.deepcopy and pickle of a ClearanceGuard, and of a JogController guarded by one
+    (which copies its guard along): the copies, made fresh and after 10 steps (coal's warm
+    starts included), give the original's steps, guard reports and pair distances bit for
+    bit over 30 seeded steps; a copy shares no coal shape with the original."""
+    from robin_pin.clearance import ClearanceGuard
+    from robin_pin.jog import JogController
+
+    environment = Environment(R, [Inlet(-0.17, 0.30, 0.05)])
+    fresh = JogController(
+        full_robot, R, guard=ClearanceGuard(ClearanceModel(full_robot, environment))
+    )
+    copies = _copies(fresh)  # the issue's reproduction raised TypeError / RuntimeError here
+    assert all(isinstance(c.guard, ClearanceGuard) for c in copies)
+    assert len({id(c.guard) for c in copies}) == 3
+    _jog(np.random.default_rng(3), copies, full_robot.q0.copy(), 30)
+
+    controller = JogController(
+        full_robot, R, guard=ClearanceGuard(ClearanceModel(full_robot, environment))
+    )
+    guard = ClearanceGuard(ClearanceModel(full_robot, environment), slow=0.03, stop=0.003)
+    rng = np.random.default_rng(7)
+    q = full_robot.q0.copy()
+    for _ in range(10):  # used: cached distances, statistics and warm starts to carry over
+        q_next = controller.step(q, rng.uniform(-0.05, 0.05, 4), 0.004).q
+        guard.check(q, q_next)
+        q = q_next
+    guards = _copies(guard)
+    for g in guards[1:]:
+        assert (g.slow, g.stop, g.steps, g.slowed, g.min_clearance) == (
+            guard.slow, guard.stop, guard.steps, guard.slowed, guard.min_clearance,
+        )  # fmt: skip
+        assert g.model.pairs == guard.model.pairs and g.model.excluded == guard.model.excluded
+    _jog(rng, _copies(controller), q, 30, guards)
+    assert len({g.steps for g in guards}) == 1 and guards[0].steps == 40
+
+
+def _grow(model: ClearanceModel) -> None:
+    """Make every robot shape of ``model`` three times as large, in place."""
+    for item in model.geometry_model.geometryObjects:
+        shape = item.geometry
+        if isinstance(shape, coal.Box):
+            shape.halfSide = 3.0 * shape.halfSide
+        elif isinstance(shape, coal.Cylinder | coal.Capsule | coal.Sphere):
+            shape.radius = 3.0 * shape.radius
+
+
+def test_copies_of_a_clearance_model_share_no_shapes(full_robot):
+    """The shapes of a copy or pickle are clones: growing them changes the copy's distances,
+    neither the original's nor the robot's (beyond coal's warm-start jitter)."""
+    import copy
+
+    q = full_robot.q0
+    model = ClearanceModel(full_robot, Environment(R))
+    before = model.pair_distances(q).copy()
+    for duplicate in _copies(model)[1:]:
+        _grow(duplicate)
+        assert np.max(np.abs(duplicate.pair_distances(q) - before)) > 0.05
+    mine = copy.deepcopy(model)
+    assert np.max(np.abs(model.pair_distances(q) - before)) < 1e-5
+    assert (
+        np.max(np.abs(ClearanceModel(full_robot, Environment(R)).pair_distances(q) - before)) < 1e-5
+    )
+    _grow(model)  # nor the copies' (made before)
+    assert np.max(np.abs(mine.pair_distances(q) - before)) < 1e-5
+
+
+def test_clearance_models_and_results_copy_and_pickle(full_robot):
+    """A ClearanceModel (with its exclusions) and a Clearance copy and pickle; the copies
+    give the same distances and the same result, its mappings still read-only."""
+    environment = Environment(R, [Inlet(0.10, 0.62, 0.06)])
+    model = ClearanceModel(full_robot, environment, exclude=[("dh_0", PIPE), "cell_1"])
+    q = full_robot.q0.copy()
+    model.distance(q)  # a warm start to carry over
+    models = _copies(model)
+    for copy_ in models[1:]:
+        assert copy_.excluded == model.excluded and copy_.pairs == model.pairs
+        assert copy_.environment.names == model.environment.names
+    for q_next in (q, q + 0.01, q - 0.02):
+        distances = [m.pair_distances(q_next) for m in models]
+        for values in distances[1:]:
+            np.testing.assert_array_equal(values, distances[0])
+    result = model.distances(q)
+    for copy_ in _copies(result)[1:]:
+        assert (copy_.distance, copy_.link, copy_.obstacle) == (
+            result.distance, result.link, result.obstacle,
+        )  # fmt: skip
+        assert dict(copy_.per_pair) == dict(result.per_pair)
+        np.testing.assert_array_equal(copy_.robot_point, result.robot_point)
+        assert copy_.closest_to(PIPE) == result.closest_to(PIPE)
+        with pytest.raises(TypeError):
+            copy_.per_link["cell_3"] = 0.0  # type: ignore[index]
+
+
+def test_a_clearance_model_owns_its_robot():
+    """Changes to the caller's collision shapes after construction (in place) do not reach
+    the ClearanceModel (its own clones)."""
+    robot = robin_pin.load("full")
+    model = ClearanceModel(robot, Environment(R))
+    before = model.pair_distances(robot.q0).copy()
+    grown = ClearanceModel(robot, Environment(R))
+    for item in robot.collision_model.geometryObjects:
+        shape = item.geometry
+        if isinstance(shape, coal.Box):
+            shape.halfSide = 3.0 * shape.halfSide
+        elif isinstance(shape, coal.Cylinder | coal.Capsule | coal.Sphere):
+            shape.radius = 3.0 * shape.radius
+    assert (
+        np.max(np.abs(ClearanceModel(robot, Environment(R)).pair_distances(robot.q0) - before))
+        > 0.05
+    )
+    # (coal's warm start: the same configuration again agrees to a few micrometres)
+    np.testing.assert_allclose(model.pair_distances(robot.q0), before, atol=1e-5)
+    np.testing.assert_allclose(grown.pair_distances(robot.q0), before, atol=1e-5)

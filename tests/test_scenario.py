@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import csv
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
 
 import robin_pin
 from robin_pin.runs import run_scenario, summarize, write_csv
+from robin_pin.weld import load_weld_scenario
 
 MINIMAL = """
 [robot]
@@ -114,3 +117,70 @@ def test_malformed_scenarios_are_named(tmp_path, edit, match):
 def test_missing_file_lists_the_shipped_scenarios(tmp_path):
     with pytest.raises(robin_pin.ScenarioError, match=r"not a file nor a shipped scenario.*seed"):
         robin_pin.load_scenario(tmp_path / "nope.toml")
+
+
+# -- the documents' examples (issue 12) ------------------------------------------------------
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+#: The marker of a TOML block that is part of a file, not a whole file: an HTML comment on
+#: the line before its fence (not shown when the Markdown is rendered).
+FRAGMENT = "<!-- fragment"
+
+
+def toml_blocks(name: str) -> list[tuple[str, str, bool]]:
+    """(id, text, fragment) of every ```toml block of docs/<name>."""
+    lines = (DOCS / name).read_text().splitlines()
+    out, block, fragment = [], None, False
+    for n, line in enumerate(lines):
+        if block is None and line.strip() == "```toml":
+            block, fragment = [], n > 0 and lines[n - 1].strip().startswith(FRAGMENT)
+            start = n + 1
+        elif block is not None and line.strip() == "```":
+            out.append((f"{name}:{start}", "\n".join(block) + "\n", fragment))
+            block = None
+        elif block is not None:
+            block.append(line)
+    assert block is None, f"{name}: a ```toml block is not closed"
+    return out
+
+
+BLOCKS = [b for name in ("scenario-format.md", "weld-format.md") for b in toml_blocks(name)]
+
+
+@pytest.mark.parametrize(("where", "text", "fragment"), BLOCKS, ids=[b[0] for b in BLOCKS])
+def test_every_toml_example_of_the_docs_loads(tmp_path, where, text, fragment):
+    """Each ```toml block of docs/scenario-format.md and docs/weld-format.md, copied
+    verbatim into a file, loads (a weld file with load_weld_scenario), unless it is marked
+    as a fragment of a file; a fragment is TOML all the same."""
+    tables = tomllib.loads(text)
+    if fragment:
+        return
+    path = write(tmp_path, text, "example.toml")
+    if "welds" in tables:
+        loaded = load_weld_scenario(path)
+        assert loaded.welds and loaded.scenario.steps >= 1
+    else:
+        scenario = robin_pin.load_scenario(path)
+        assert scenario.steps >= 1
+
+
+def test_the_docs_have_toml_examples_and_mark_their_fragments():
+    assert len([b for b in BLOCKS if not b[2]]) >= 3  # the reference, the alternative, welds
+    assert len([b for b in BLOCKS if b[2]]) >= 2  # [robot] base, [[scene]]
+
+
+def test_a_script_longer_than_max_steps_is_refused_naming_its_duration_and_dt(tmp_path):
+    from robin_pin.scenario import MAX_STEPS
+
+    dt = 0.004
+    longest = MINIMAL.replace("dt = 0.005", f"dt = {dt}").replace(
+        "duration = 1.0", f"duration = {MAX_STEPS * dt!r}"
+    )
+    assert robin_pin.load_scenario(write(tmp_path, longest)).steps == MAX_STEPS
+    too_long = longest.replace(f"duration = {MAX_STEPS * dt!r}", "duration = 2000.0")
+    with pytest.raises(robin_pin.ScenarioError) as raised:
+        robin_pin.load_scenario(write(tmp_path, too_long))
+    message = str(raised.value)
+    assert "script duration 2000.0 s is 5e+05 steps of controller.dt = 0.004 s" in message
+    assert f"at most {MAX_STEPS} steps ({MAX_STEPS * dt:g} s at this dt)" in message
+    assert MAX_STEPS <= 500_000  # about 2.3 kB a step: a run stays under about 1 GB

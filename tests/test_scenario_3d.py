@@ -369,3 +369,46 @@ def test_bad_obstacle_height_is_named(tmp_path, height, match):
     with pytest.raises(robin_pin.ScenarioError, match=match) as error:
         load_scenario(path)
     assert str(path) in str(error.value)
+
+
+# --------------------------------------------------------------------------- the docs' example
+
+
+def docs_alternative_example() -> str:
+    """The block "Example: the alternative part with a base and a scene" of
+    docs/scenario-format.md, verbatim."""
+    text = (ROOT / "docs" / "scenario-format.md").read_text()
+    section = text.split("## Example: the alternative part with a base and a scene", 1)[1]
+    return section.split("```toml\n", 1)[1].split("```", 1)[0]
+
+
+def test_the_docs_alternative_example_loads_and_runs(tmp_path):
+    """Issue 12: copied verbatim into alt.toml, the example was refused by every program
+    (cell_4 159.5 mm inside the pipe at home). Its base now mounts the chain where the full
+    robot holds it: home is clear, and the JOG follows its script near the commanded
+    states, clear of the pipe and the scene."""
+    path = write(tmp_path, docs_alternative_example(), "alt.toml")
+    scenario = load_scenario(path)
+    assert scenario.mode == "alternative" and len(scenario.scene) == 2
+    run = run_scenario(scenario)
+    assert np.abs(run.x - run.commanded).max() < 5e-3
+    assert run.clearance is not None  # the 3D safety layer's, per step: arm, holder, probe
+    assert np.nanmin(run.clearance[:, :3]) > 0.01
+
+
+def test_a_blocked_home_start_says_what_to_change(tmp_path):
+    """The hint of a blocked start never suggests what the file already says: the SRDF
+    home of the alternative chain is not computed, so a blocked home asks for a start.q or
+    another base; a blocked start.q given in the file may go back to home."""
+    with pytest.raises(ScenarioError) as raised:
+        load_scenario(alternative(tmp_path, robot=""))  # the chain's base on the pipe axis
+    message = str(raised.value)
+    assert "inside at the start configuration" in message
+    assert "to compute one" not in message
+    assert 'start.q = "home" is the SRDF home' in message and "robot.base" in message
+    given = "[start]\nq = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n"
+    path = write(tmp_path, ALTERNATIVE.format(top="", robot="", scene="") + given)
+    with pytest.raises(ScenarioError) as raised:
+        load_scenario(path)
+    message = str(raised.value)
+    assert "choose another start.q" in message and "to compute one" not in message
