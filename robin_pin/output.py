@@ -10,7 +10,11 @@ the ones it could not.
 
 The programs in ``scripts/`` share the rest: a user error is one line
 ``program: error: <message>`` on stderr and exit status 2 (:class:`ProgramParser`,
-:func:`user_errors`, :func:`number_flag`), a bug still shows its traceback.
+:func:`user_errors`, :func:`number_flag`, :func:`folder_exists`), a bug still shows its
+traceback. Ctrl-C, SIGTERM and SIGHUP end a program the same way (:func:`ending_signals`):
+a KeyboardInterrupt, after which it keeps what it ran and says so in one line, exit status
+130 (:func:`interrupted`); no temporary file is left behind, whenever the interrupt comes
+(temporary files are made and removed with these signals held back).
 """
 
 from __future__ import annotations
@@ -19,9 +23,11 @@ import argparse
 import contextlib
 import os
 import re
+import signal
 import stat
 import sys
 import tempfile
+import threading
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import IO, NoReturn
@@ -34,6 +40,12 @@ MAX_STEM = 100
 #: Longest file name when the file system does not say (NAME_MAX of Linux and macOS).
 NAME_MAX = 255
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+#: Exit status of a program ended by Ctrl-C, SIGTERM or SIGHUP (128 + SIGINT, as shells give).
+INTERRUPTED = 130
+#: The signals that end a program as Ctrl-C does (those this platform has).
+ENDING_SIGNALS = tuple(
+    getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name)
+)
 
 
 def safe_name(name: str, fallback: str = "result") -> str:
@@ -148,13 +160,78 @@ def check_folder(folder: str | os.PathLike) -> Path:
         if folder.exists() and not folder.is_dir():
             raise OutputError(f"{folder} is not a folder")
         folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".robin_pin-check-"):
+        with _signals_held(), tempfile.NamedTemporaryFile(dir=folder, prefix=".robin_pin-check-"):
             pass
     except (OSError, ValueError) as error:
         if isinstance(error, OutputError):
             raise
         raise OutputError(f"cannot write to {folder}: {_reason(error)}") from None
     return folder
+
+
+def _hold_signals() -> tuple[dict, list] | None:
+    """Hold back :data:`ENDING_SIGNALS` (until :func:`_release_signals`): their handlers
+    replaced by one that notes the signal. Python runs signal handlers in the main thread
+    only (whichever thread the signal reaches), so that is where this is needed and
+    possible; elsewhere None, nothing held."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    caught: list[int] = []
+    held: tuple[dict, list] = ({}, caught)
+    try:
+        for number in ENDING_SIGNALS:
+            if signal.getsignal(number) not in (signal.SIG_IGN, None):
+                # (signal.signal runs the handlers of signals pending first: may raise)
+                held[0][number] = signal.signal(number, lambda signum, frame: caught.append(signum))
+    except BaseException:
+        _release_signals(held)  # nothing was made yet: the interrupt goes on
+        raise
+    return held
+
+
+def _release_signals(held: tuple[dict, list] | None) -> None:
+    """Undo :func:`_hold_signals`, every handler put back whatever a pending signal's
+    handler raises meanwhile; then a signal that came is raised again, for its own handler
+    (a KeyboardInterrupt raised in the caller, for Ctrl-C)."""
+    if held is None:
+        return
+    previous, caught = held
+    raised = _set_handlers(previous)
+    if raised is not None:
+        raise raised
+    for number in dict.fromkeys(caught):
+        signal.raise_signal(number)
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """:data:`ENDING_SIGNALS` held back while a short step that must not be cut in two
+    runs (a temporary file made and removed, or removed)."""
+    previous = _hold_signals()
+    try:
+        yield
+    finally:
+        _release_signals(previous)
+
+
+def _set_handlers(handlers: dict) -> BaseException | None:
+    """Put every signal's handler of ``handlers`` in place, whatever a pending signal's
+    handler raises meanwhile (signal.signal runs them first, then sets nothing): the first
+    exception so raised, None when none was."""
+    raised = None
+    for number, handler in handlers.items():
+        while True:
+            try:
+                signal.signal(number, handler)
+                break
+            except BaseException as error:  # try again: the signal is no longer pending
+                raised = raised or error
+    return raised
+
+
+def _remove(temporary: str) -> None:
+    with _signals_held():
+        Path(temporary).unlink(missing_ok=True)
 
 
 def _temporary(path: Path) -> tuple[int, str]:
@@ -188,8 +265,16 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator[
     path = Path(path)
     if not set(mode) <= set("wbt"):
         raise ParameterError(f"atomic_open writes a new file: mode 'w' or 'wb', got {mode!r}")
-    handle, temporary = _temporary(path)
+    # an interrupt (Ctrl-C, SIGTERM: a KeyboardInterrupt) is held back from the moment the
+    # temporary file is made until the code that removes it is in place
+    held = _hold_signals()
     try:
+        handle, temporary = _temporary(path)
+    except BaseException:
+        _release_signals(held)
+        raise
+    try:
+        _release_signals(held)
         try:
             stream = os.fdopen(handle, mode, **kwargs)
         except BaseException:
@@ -201,12 +286,12 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator[
             os.fsync(stream.fileno())
         _commit(temporary, path)
     except OSError as error:
-        Path(temporary).unlink(missing_ok=True)
+        _remove(temporary)
         if isinstance(error, OutputError):
             raise
         raise OutputError(f"cannot write {path}: {_reason(error)}") from None
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
+    except BaseException:  # a KeyboardInterrupt included
+        _remove(temporary)
         raise
 
 
@@ -216,9 +301,15 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     ``save(path)``): the path of a new temporary file beside ``path``, for the writer to
     overwrite; on success it is synced and renamed to ``path``, on failure removed."""
     path = Path(path)
-    handle, temporary = _temporary(path)
-    os.close(handle)
+    held = _hold_signals()  # as atomic_open
     try:
+        handle, temporary = _temporary(path)
+        os.close(handle)
+    except BaseException:
+        _release_signals(held)
+        raise
+    try:
+        _release_signals(held)
         yield Path(temporary)
         handle = os.open(temporary, os.O_RDONLY)
         try:
@@ -227,12 +318,12 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
             os.close(handle)
         _commit(temporary, path)
     except OSError as error:
-        Path(temporary).unlink(missing_ok=True)
+        _remove(temporary)
         if isinstance(error, OutputError):
             raise
         raise OutputError(f"cannot write {path}: {_reason(error)}") from None
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
+    except BaseException:  # a KeyboardInterrupt included
+        _remove(temporary)
         raise
 
 
@@ -320,6 +411,140 @@ def user_errors(prog: str) -> Iterator[None]:
         yield
     except (RobinError, OSError) as error:
         fail(prog, error)
+
+
+def folder_exists(path: str | os.PathLike, flag: str) -> bool:
+    """Whether ``path``, given to the option ``flag`` as a folder, is one now (False: it
+    does not exist yet, a program creates it); an :class:`OutputError` naming ``flag`` when
+    it is something else or cannot be looked up (a name too long, a NUL byte, a part of the
+    path that is a file, no permission)."""
+    shown = repr(str(path))
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        return False
+    except NotADirectoryError as error:
+        raise OutputError(
+            f"{flag} {shown}: {_reason(error)} (a part of the path is a file, not a folder)"
+        ) from None
+    except (OSError, ValueError) as error:  # ValueError: a NUL byte
+        raise OutputError(f"{flag} {shown}: {_reason(error)}") from None
+    if not stat.S_ISDIR(info.st_mode):
+        raise OutputError(f"{flag} {shown} exists and is not a folder")
+    return True
+
+
+#: Packages whose Python code an interrupt must not cut (:func:`ending_signals`): numba's
+#: dispatcher and compiler left with an exception from a signal handler give a SystemError,
+#: or fail in every later call ("generator raised StopIteration").
+UNINTERRUPTIBLE = ("numba", "llvmlite")
+#: How long [s] an interrupt that came inside :data:`UNINTERRUPTIBLE` code waits to be
+#: raised again.
+RETRY_INTERRUPT = 0.005
+#: How long [s] a program has to take an interrupt (:func:`interrupt_taken`) before it is
+#: raised again: Python drops an exception raised in a weakref callback or ``__del__``
+#: (garbage collection), where a signal's handler may run.
+SWALLOWED_AFTER = 1.0
+
+
+class _Interrupts:
+    """The interrupts raised (a count), the last one taken, the timers of those to raise
+    again."""
+
+    def __init__(self) -> None:
+        self.raised = 0
+        self.taken = 0
+        self.timers: list[threading.Timer] = []
+        self.lock = threading.Lock()
+
+    def later(self, signum: int, delay: float, ticket: int | None = None) -> None:
+        """Raise ``signum`` again after ``delay`` [s] (unless interrupt ``ticket`` has been
+        taken by then)."""
+
+        def again() -> None:
+            if ticket is None or self.taken < ticket:
+                signal.raise_signal(signum)  # its handler then runs in the main thread
+
+        timer = threading.Timer(delay, again)
+        timer.daemon = True
+        with self.lock:
+            self.timers = [t for t in self.timers if t.is_alive()] + [timer]
+        timer.start()
+
+    def cancel(self) -> None:
+        with self.lock:
+            for timer in self.timers:
+                timer.cancel()
+            self.timers = []
+
+
+_INTERRUPTS = _Interrupts()
+
+
+def _uninterruptible(frame) -> bool:
+    """Whether ``frame`` or a caller of it runs code of :data:`UNINTERRUPTIBLE`."""
+    folders = []
+    for name in UNINTERRUPTIBLE:
+        module = sys.modules.get(name)
+        if getattr(module, "__file__", None):
+            folders.append(os.path.dirname(module.__file__) + os.sep)
+    if not folders:
+        return False
+    while frame is not None:
+        if frame.f_code.co_filename.startswith(tuple(folders)):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _raise_interrupt(signum, frame) -> None:
+    """A KeyboardInterrupt, raised again after :data:`SWALLOWED_AFTER` unless the program
+    takes it; inside :data:`UNINTERRUPTIBLE` code, the signal raised again a moment later
+    instead (when it is out of it)."""
+    if _uninterruptible(frame):
+        _INTERRUPTS.later(signum, RETRY_INTERRUPT)
+        return
+    _INTERRUPTS.raised += 1
+    _INTERRUPTS.later(signum, SWALLOWED_AFTER, _INTERRUPTS.raised)
+    raise KeyboardInterrupt
+
+
+def interrupt_taken() -> None:
+    """Say that the program has caught the KeyboardInterrupt of a signal (first thing in
+    its ``except KeyboardInterrupt``): it is not raised again (:func:`ending_signals`)."""
+    _INTERRUPTS.taken = _INTERRUPTS.raised
+
+
+@contextlib.contextmanager
+def ending_signals() -> Iterator[None]:
+    """Around a program: Ctrl-C, SIGTERM and SIGHUP all raise KeyboardInterrupt, so that it
+    ends through its interrupt path (keeping what it ran, temporary files removed,
+    :func:`interrupt_taken` then :func:`interrupted`). None of them is raised inside
+    numba's own code (its dispatcher, its compiler: :data:`UNINTERRUPTIBLE`), which it would
+    break, but just after; one dropped by Python (in a garbage collector's callback) is
+    raised again. An ignored signal stays ignored; the handlers are put back at the end.
+    Only in the main thread (elsewhere nothing is changed)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {}
+    try:
+        for number in ENDING_SIGNALS:
+            if signal.getsignal(number) not in (signal.SIG_IGN, None):
+                previous[number] = signal.signal(number, _raise_interrupt)
+        yield
+    finally:
+        _INTERRUPTS.cancel()
+        _set_handlers(previous)  # a signal that comes now is dropped: the program ends
+
+
+def interrupted(prog: str, kept: str) -> int:
+    """Print ``prog: interrupted: <kept>`` (one line, what was kept) on stderr; returns
+    :data:`INTERRUPTED`, the exit status."""
+    interrupt_taken()
+    with contextlib.suppress(OSError):
+        print(f"{prog}: interrupted: {printable(kept)}", file=sys.stderr, flush=True)
+    return INTERRUPTED
 
 
 class ProgramParser(argparse.ArgumentParser):

@@ -1,4 +1,6 @@
-"""Running a scenario's JOG script headless: trajectory, CSV and summary."""
+"""Running a scenario's JOG script headless: trajectory, CSV and summary; which shipped
+scenarios a JOG program plays (:func:`jog_scenarios`) and which hold welds
+(:func:`weld_scenarios`, for ``scripts/inspect_weld.py``)."""
 
 from __future__ import annotations
 
@@ -10,10 +12,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from robin_pin.exceptions import ScenarioError
 from robin_pin.jog import JogController
 from robin_pin.output import atomic_open
 from robin_pin.safety_report import UNKNOWN_CLEARANCE, GroupClearance, SafetyReport
-from robin_pin.scenario import Scenario
+from robin_pin.scenario import Scenario, parse_scenario, read_scenario_file, shipped_scenarios
 from robin_pin.tasks import MovingFrameTask, moving_frame
 
 _GROUP_COUNT = len(GroupClearance._fields)
@@ -197,10 +200,21 @@ def commanded_states(
     return out
 
 
+class RunInterrupted(KeyboardInterrupt):
+    """A :func:`run_scenario` interrupted (Ctrl-C, or a signal a program maps to it):
+    ``run`` is what was played up to then (:class:`Run`, the instants whose step was
+    finished), None when no instant was."""
+
+    def __init__(self, run: Run | None) -> None:
+        super().__init__()
+        self.run = run
+
+
 def run_scenario(
     scenario: Scenario, optimize: bool = True, robot: pin.RobotWrapper | None = None
 ) -> Run:
-    """Play the scenario's script from its start pose (null-space term on or off)."""
+    """Play the scenario's script from its start pose (null-space term on or off). A
+    KeyboardInterrupt during the play is a :class:`RunInterrupted` holding the run so far."""
     robot = robot or scenario.load_robot()
     controller = scenario.controller(robot, optimize=optimize)
     q = scenario.start_configuration(robot)
@@ -209,20 +223,38 @@ def run_scenario(
         segment.xdot for segment in scenario.script for _ in range(round(segment.duration / dt))
     ]
     rows_q, rows_x, rows_obj, sigma, limited, rows_safety = [q], [], [], [], [], []
-    for xdot in commands:
-        step = controller.step(q, xdot, dt)
-        rows_safety.append(safety_row(step.safety))
-        rows_x.append(step.x)
-        rows_obj.append(_objective_row(controller, q))
-        sigma.append(step.sigma_min)
-        limited.append(step.limited)
-        q = step.q
-        rows_q.append(q)
+    rows = (rows_x, rows_obj, sigma, limited, rows_safety)
+    try:
+        for xdot in commands:
+            step = controller.step(q, xdot, dt)
+            rows_safety.append(safety_row(step.safety))
+            rows_x.append(step.x)
+            rows_obj.append(_objective_row(controller, q))
+            sigma.append(step.sigma_min)
+            limited.append(step.limited)
+            q = step.q
+            rows_q.append(q)
+    except KeyboardInterrupt:
+        # the instants whose step is complete (the interrupt may fall between two appends)
+        done = min(len(rows_q) - 1, *map(len, rows))
+        partial = None
+        if done:
+            del rows_q[done:]
+            for column in rows:
+                del column[done:]
+            partial = _run(controller, rows_q, *rows, commands[: done - 1], dt, optimize)
+        raise RunInterrupted(partial) from None
     rows_x.append(task_states(controller, q, rows_x[-1] if rows_x else None))
     rows_obj.append(_objective_row(controller, q))
     sigma.append(sigma[-1] if sigma else math.nan)
     limited.append(False)
     rows_safety.append(final_safety_row(controller, q))
+    return _run(controller, rows_q, *rows, commands, dt, optimize)
+
+
+def _run(controller, rows_q, rows_x, rows_obj, sigma, limited, rows_safety, commands, dt, optimize):
+    """The :class:`Run` of T recorded instants (every list of T rows; ``commands``: the
+    T - 1 between them)."""
     x = np.array(rows_x)
     obj = np.array(rows_obj)
     return Run(
@@ -239,6 +271,33 @@ def run_scenario(
         optimize=optimize,
         **safety_columns(rows_safety),
     )
+
+
+def _holds_welds(name: str) -> bool:
+    return "welds" in read_scenario_file(name)[0]
+
+
+def jog_scenarios() -> tuple[str, ...]:
+    """The shipped scenarios with a JOG script and no welds: those ``jog_demo.py`` and
+    ``clearance_report.py`` play (:func:`load_jog_scenario`)."""
+    return tuple(name for name in shipped_scenarios() if not _holds_welds(name))
+
+
+def weld_scenarios() -> tuple[str, ...]:
+    """The shipped scenarios with ``[[welds]]``: those ``inspect_weld.py`` inspects."""
+    return tuple(name for name in shipped_scenarios() if _holds_welds(name))
+
+
+def load_jog_scenario(path: str | Path) -> Scenario:
+    """:func:`robin_pin.scenario.load_scenario` for a program that plays the JOG script: a
+    weld scenario is refused naming ``scripts/inspect_weld.py``, the program for it."""
+    raw, source = read_scenario_file(path)
+    if "welds" in raw:
+        raise ScenarioError(
+            f"{source} is a weld scenario ([[welds]]): inspect its welds with "
+            "scripts/inspect_weld.py; the JOG scenarios shipped: " + ", ".join(jog_scenarios())
+        )
+    return parse_scenario(raw, source)
 
 
 def safety_columns(rows: list[tuple]) -> dict[str, object]:

@@ -8,7 +8,9 @@ distances between the robot's collision geometry and the pipe and every branch i
 objective believed (its point and link clearances to the obstacle circles), per inlet, with
 the closest link. With --out, writes trajectory.csv, clearance.csv and report.txt there
 (checked writable before the run, written atomically, earlier ones overwritten only with
---force). A user error is one line on stderr and exit status 2.
+--force). A user error is one line on stderr and exit status 2. Ctrl-C (or SIGTERM,
+SIGHUP) keeps what was computed: trajectory.csv of the run so far, clearance.csv once the
+3D distances are done; one line says what was kept, exit status 130.
 """
 
 from __future__ import annotations
@@ -17,10 +19,11 @@ import csv
 import math
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from robin_pin import inlet as inlet_math
 from robin_pin.checks import LENGTH
@@ -33,22 +36,40 @@ from robin_pin.clearance import (
     ClearanceTrace,
     Environment,
 )
+from robin_pin.exceptions import ParameterError, RobinError
 from robin_pin.output import (
     Batch,
     ProgramParser,
     atomic_open,
     check_targets,
+    ending_signals,
+    error_line,
+    fail,
+    folder_exists,
+    interrupt_taken,
+    interrupted,
     number_flag,
     user_errors,
     write_atomic,
 )
-from robin_pin.runs import Run, run_scenario, write_csv
-from robin_pin.scenario import Scenario, load_scenario
+from robin_pin.runs import (
+    Run,
+    RunInterrupted,
+    jog_scenarios,
+    load_jog_scenario,
+    run_scenario,
+    write_csv,
+)
+from robin_pin.scenario import Scenario
 
+PROG = "clearance_report.py"
 #: The files --out receives.
 OUT_FILES = ("trajectory.csv", "clearance.csv", "report.txt")
 #: --inlet-height: the branch pipes' height above the surface, a length (1 mm to 10 m).
 INLET_HEIGHT = LENGTH
+#: How far [m] the main pipe must reach beyond every inlet (z +- its radius) and the robot's
+#: collision geometry (:func:`needed_span`) at both ends.
+PIPE_MARGIN = 0.05
 
 
 @dataclass(frozen=True)
@@ -79,23 +100,98 @@ class Report:
     seconds_3d: float
 
 
+@dataclass
+class Progress:
+    """What a run of the program has computed so far (kept when it is interrupted or fails
+    after the run: :func:`save_progress`): the ``run`` (or the part of it played), the 3D
+    ``trace``, the report ``text``; ``tried``: the files already saved or tried, ``batch``
+    what became of them; ``duration``: the scenario's [s]."""
+
+    run: Run | None = None
+    trace: ClearanceTrace | None = None
+    text: str | None = None
+    tried: set[Path] = field(default_factory=set)
+    batch: Batch = field(default_factory=Batch)
+    duration: float = math.nan
+
+
+def needed_span(scenario: Scenario, robot: pin.RobotWrapper, qs) -> tuple[float, float]:
+    """The z range [m] the main pipe must cover for the 3D distances to mean something:
+    every inlet's z +- its radius and the robot's collision geometry (each geometry's
+    bounding sphere) at the configurations ``qs`` (Q, n), widened by :data:`PIPE_MARGIN` at
+    both ends."""
+    lows = [o.z - o.radius for o in scenario.obstacles]
+    highs = [o.z + o.radius for o in scenario.obstacles]
+    model, geometry = robot.model, robot.collision_model
+    data, geometry_data = model.createData(), pin.GeometryData(geometry)
+    centres, radii = [], []
+    for g in geometry.geometryObjects:
+        g.geometry.computeLocalAABB()
+        centres.append(np.asarray(g.geometry.aabb_center, dtype=float))
+        radii.append(float(g.geometry.aabb_radius))
+    for q in np.atleast_2d(qs):
+        pin.updateGeometryPlacements(model, data, geometry, geometry_data, q)
+        for placement, centre, radius in zip(geometry_data.oMg, centres, radii, strict=True):
+            z = float((placement.act(centre))[2])
+            lows.append(z - radius)
+            highs.append(z + radius)
+    return min(lows) - PIPE_MARGIN, max(highs) + PIPE_MARGIN
+
+
+def check_pipe_length(pipe_length: float, span: tuple[float, float], what: str) -> None:
+    """A ParameterError naming --pipe-length when the pipe, centred on z = 0, does not
+    cover ``span`` (:func:`needed_span`; ``what``: of what it was computed)."""
+    low, high = span
+    needed = 2.0 * max(-low, high)
+    if pipe_length < needed:
+        raise ParameterError(
+            f"--pipe-length {pipe_length:g} m: the pipe (centred on z = 0, z from "
+            f"{-pipe_length / 2:g} to {pipe_length / 2:g} m) must cover z from {low:.3f} to "
+            f"{high:.3f} m ({what}, {PIPE_MARGIN:g} m to spare): at least {needed:.3f} m"
+        )
+
+
 def build_report(
     scenario: Scenario,
     *,
     optimize: bool = True,
     inlet_height: float = DEFAULT_INLET_HEIGHT,
     pipe_length: float = DEFAULT_PIPE_LENGTH,
+    progress: Progress | None = None,
 ) -> Report:
+    """The report of ``scenario``'s run; ``progress`` (when given) receives the run and the
+    3D trace as soon as they are computed (the part of the run played when it is
+    interrupted). A pipe too short for the inlets and the start pose is refused before the
+    run, one too short for the robot's geometry over the run after it (ParameterError)."""
+    progress = Progress() if progress is None else progress
+    progress.duration = scenario.duration
     robot = scenario.load_robot()
     environment = Environment.from_scenario(
         scenario, inlet_height=inlet_height, pipe_length=pipe_length
     )
+    start_pose = scenario.start_configuration(robot)
+    check_pipe_length(
+        pipe_length,
+        needed_span(scenario, robot, start_pose),
+        "every inlet's z +- its radius and the robot's geometry at the start",
+    )
     start = time.perf_counter()
-    run = run_scenario(scenario, optimize=optimize, robot=robot)
+    try:
+        run = run_scenario(scenario, optimize=optimize, robot=robot)
+    except RunInterrupted as interrupt:
+        progress.run = interrupt.run
+        raise
+    progress.run = run
     seconds_run = time.perf_counter() - start
+    check_pipe_length(
+        pipe_length,
+        needed_span(scenario, robot, run.q),
+        "every inlet's z +- its radius and the robot's geometry over the run",
+    )
     start = time.perf_counter()
     model = ClearanceModel(robot, environment)
     trace = model.along(run.q)
+    progress.trace = trace
     seconds_3d = time.perf_counter() - start
 
     controller = scenario.controller(robot, optimize=optimize)
@@ -256,17 +352,30 @@ def write_outputs(report: Report, folder: Path, text: str) -> list[Path]:
     """trajectory.csv, clearance.csv and report.txt in ``folder``, each written whatever
     became of the others; returns them, or an OutputError afterwards naming what could not
     be written."""
+    progress = Progress(report.run, report.trace, text)
+    save_progress(progress, folder)
+    progress.batch.check()
+    return progress.batch.written
+
+
+def save_progress(progress: Progress, folder: Path) -> None:
+    """Write into ``folder`` each result ``progress`` holds and has not saved or tried yet:
+    trajectory.csv (the run), clearance.csv (the run and its 3D trace), report.txt (the
+    text); a failure is kept in ``progress.batch``."""
     trajectory, clearance, report_txt = (folder / name for name in OUT_FILES)
-    batch = Batch()
-    batch.save(trajectory, lambda: write_csv(report.run, trajectory))
-    batch.save(clearance, lambda: _write_clearance(report, clearance))
-    batch.save(report_txt, lambda: write_atomic(report_txt, text + "\n"))
-    batch.check()
-    return batch.written
+    run, trace, text = progress.run, progress.trace, progress.text
+    jobs = (
+        (trajectory, run is not None, lambda: write_csv(run, trajectory)),
+        (clearance, trace is not None, lambda: _write_clearance(run, trace, clearance)),
+        (report_txt, text is not None, lambda: write_atomic(report_txt, text + "\n")),
+    )
+    for path, ready, write in jobs:
+        if ready and path not in progress.tried:
+            progress.tried.add(path)
+            progress.batch.save(path, write)
 
 
-def _write_clearance(report: Report, path: Path) -> None:
-    trace = report.trace
+def _write_clearance(run: Run, trace: ClearanceTrace, path: Path) -> None:
     with atomic_open(path, "w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
         writer.writerow(
@@ -281,12 +390,12 @@ def _write_clearance(report: Report, path: Path) -> None:
                 *(f"clearance_3d_{name}" for name in trace.obstacles),
             ]
         )
-        for t, time_s in enumerate(report.run.times):
+        for t, time_s in enumerate(run.times):
             writer.writerow(
                 [
                     repr(float(time_s)),
-                    repr(float(report.run.point_clearance[t])),
-                    repr(float(report.run.link_clearance[t])),
+                    repr(float(run.point_clearance[t])),
+                    repr(float(run.link_clearance[t])),
                     repr(float(trace.distance[t])),
                     repr(float(trace.inlet_distance[t])),
                     trace.link[t],
@@ -296,11 +405,14 @@ def _write_clearance(report: Report, path: Path) -> None:
             )
 
 
-def main(argv: list[str] | None = None) -> int:
-    """The program; a user error is one line on stderr and exit status 2 (a bug keeps its
-    traceback)."""
-    parser = ProgramParser(prog="clearance_report.py", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--scenario", required=True, help="shipped scenario name or TOML file")
+def _parser() -> ProgramParser:
+    parser = ProgramParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--scenario",
+        required=True,
+        help=f"shipped JOG scenario ({', '.join(jog_scenarios())}) or TOML file (weld "
+        "scenarios, with [[welds]]: scripts/inspect_weld.py)",
+    )
     parser.add_argument(
         "--out", type=Path, help="folder for trajectory.csv, clearance.csv, report.txt"
     )
@@ -323,27 +435,80 @@ def main(argv: list[str] | None = None) -> int:
         type=number_flag(PIPE_LENGTH, what="a length in metres"),
         default=DEFAULT_PIPE_LENGTH,
         help=f"length of the main pipe [m], centred on z = 0, in {PIPE_LENGTH} "
-        f"(default {DEFAULT_PIPE_LENGTH})",
+        f"(default {DEFAULT_PIPE_LENGTH}); it must cover every inlet's z +- its radius and "
+        f"the robot's collision geometry over the run, {PIPE_MARGIN:g} m to spare at each "
+        "end (checked with the start pose before the run, with the whole run after it)",
     )
-    args = parser.parse_args(argv)
-    if args.out is not None and args.out.exists() and not args.out.is_dir():
-        parser.error(f"--out {str(args.out)!r} exists and is not a folder")
-    with user_errors(parser.prog):
-        scenario = load_scenario(args.scenario)
-        if args.out is not None:  # every file of the run, checked before it starts
-            check_targets([args.out / name for name in OUT_FILES], force=args.force)
-        report = build_report(
-            scenario,
-            optimize=args.null_space == "on",
-            inlet_height=args.inlet_height,
-            pipe_length=args.pipe_length,
-        )
-        text = format_report(report)
-        print(text)
-        if args.out is not None:
-            written = write_outputs(report, args.out, text)
-            print(f"\nwrote {', '.join(map(str, written))}")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The program; a user error is one line on stderr and exit status 2 (a bug keeps its
+    traceback); an interrupt keeps what was computed, exit status 130."""
+    args = _parser().parse_args(argv)
+    progress = Progress()
+    with ending_signals():  # Ctrl-C, SIGTERM, SIGHUP: a KeyboardInterrupt
+        try:
+            with user_errors(PROG):
+                try:
+                    _main(args, progress)
+                except (RobinError, OSError) as error:  # after the run: keep it first
+                    kept = _keep(args, progress) if args.out is not None else ""
+                    if kept:
+                        fail(PROG, f"{error_line(error)}; {kept}")
+                    raise
+        except KeyboardInterrupt:
+            interrupt_taken()
+            try:
+                kept = _keep(args, progress)
+            except KeyboardInterrupt:
+                kept = "interrupted again while saving"
+            return interrupted(PROG, kept or "nothing computed yet to keep")
     return 0
+
+
+def _main(args, progress: Progress) -> None:
+    if args.out is not None:
+        folder_exists(args.out, "--out")
+    scenario = load_jog_scenario(args.scenario)
+    if args.out is not None:  # every file of the run, checked before it starts
+        check_targets([args.out / name for name in OUT_FILES], force=args.force)
+    report = build_report(
+        scenario,
+        optimize=args.null_space == "on",
+        inlet_height=args.inlet_height,
+        pipe_length=args.pipe_length,
+        progress=progress,
+    )
+    progress.text = format_report(report)
+    print(progress.text)
+    if args.out is not None:
+        save_progress(progress, args.out)
+        if progress.batch.written:
+            print(f"\nwrote {', '.join(map(str, progress.batch.written))}")
+        progress.batch.check()
+
+
+def _keep(args, progress: Progress) -> str:
+    """Save what ``progress`` holds and --out has not received yet; what was kept, in
+    words ("" when nothing had been computed)."""
+    run = progress.run
+    if run is None:
+        return ""
+    if args.out is None:
+        return "nothing written (no --out)"
+    save_progress(progress, args.out)
+    written = [str(path) for path in progress.batch.written]
+    missing = [path.name for path in (args.out / name for name in OUT_FILES)]
+    missing = [name for name in missing if args.out / name not in progress.batch.written]
+    text = f"kept {', '.join(written)}" if written else "nothing written"
+    if progress.trace is None:
+        text += f" (the run to t = {run.times[-1]:.2f} s of {progress.duration:.2f} s)"
+    if missing:
+        text += f"; not written: {', '.join(missing)}"
+    if progress.batch.failed:
+        text += f"; {progress.batch.failed[0]}"
+    return text
 
 
 if __name__ == "__main__":

@@ -21,7 +21,9 @@ overwritten without ``--force``.
 Headless by default (``--no-viewer``); ``--viewer`` replays the trajectory in MeshCat.
 Exit status: 0 every weld met its targets, 1 some did not, 2 bad input or a result that
 could not be written (every other result is written first); a user error is one line on
-stderr.
+stderr. Ctrl-C (or SIGTERM, SIGHUP) keeps the files of every weld finished, and no
+temporary file: one line names the welds saved and the one interrupted (an inspection cut
+short is not saved), exit status 130.
 """
 
 from __future__ import annotations
@@ -46,12 +48,17 @@ from robin_pin.output import (
     Batch,
     ProgramParser,
     check_targets,
+    ending_signals,
+    folder_exists,
+    interrupt_taken,
+    interrupted,
     printable,
     unique_names,
     user_errors,
     write_atomic,
 )
 from robin_pin.plots import save_figure
+from robin_pin.runs import weld_scenarios
 from robin_pin.weld import (
     CHAIN_FRAMES,
     PHASES,
@@ -213,11 +220,41 @@ def save_inspection(
     )
 
 
+class Progress:
+    """The welds of a run: ``saved`` (names) those whose files are all written, ``current``
+    the one being inspected or saved, ``batch`` the files written and the failures."""
+
+    def __init__(self) -> None:
+        self.saved: list[str] = []
+        self.current: tuple[str, list[Path]] | None = None
+        self.batch = Batch()
+
+    def kept(self, out: Path) -> str:
+        """What the run keeps, in words (after an interrupt)."""
+        names = ", ".join(printable(repr(name)) for name in self.saved)
+        text = f"kept the files of weld(s) {names} in {out}" if self.saved else "no weld saved"
+        if self.current is not None:
+            name, files = self.current
+            written = sum(path in self.batch.written for path in files)
+            text += f"; weld {printable(repr(name))} interrupted " + (
+                f"while its files were written ({written} of {len(files)} written)"
+                if written
+                else "before its files were written (nothing of it saved)"
+            )
+        if self.batch.failed:
+            text += f"; {self.batch.failed[0]}"
+        return text
+
+
 def main(argv: list[str] | None = None) -> int:
     """The program; a user error is one line on stderr and exit status 2 (a bug keeps its
-    traceback)."""
+    traceback); an interrupt keeps the welds finished, exit status 130."""
     parser = ProgramParser(prog="inspect_weld.py", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--scenario", required=True, help="shipped name or TOML file")
+    parser.add_argument(
+        "--scenario",
+        required=True,
+        help=f"shipped weld scenario ({', '.join(weld_scenarios())}) or TOML file with [[welds]]",
+    )
     parser.add_argument("--out", required=True, type=Path, help="output directory")
     parser.add_argument("--weld", help="inspect only this weld (default: all)")
     parser.add_argument(
@@ -227,44 +264,61 @@ def main(argv: list[str] | None = None) -> int:
     viewer.add_argument("--no-viewer", dest="viewer", action="store_false", default=False)
     viewer.add_argument("--viewer", dest="viewer", action="store_true", help="MeshCat replay")
     args = parser.parse_args(argv)
-    with user_errors(parser.prog):
-        welds = load_weld_scenario(args.scenario)
-        chosen = [welds.weld(args.weld)] if args.weld else list(welds.welds)
-        # file names from every weld of the file, so that a weld's do not depend on --weld
-        stems = unique_names((w.name for w in welds.welds), "weld")
-        selected = [
-            (w, s) for w, s in zip(welds.welds, stems, strict=True) if any(w is c for c in chosen)
-        ]
-        # every file of the run, checked before the first inspection
-        check_targets(
-            [path for _, stem in selected for path in weld_files(args.out, stem)],
-            force=args.force,
+    progress = Progress()
+    with ending_signals():  # Ctrl-C, SIGTERM, SIGHUP: a KeyboardInterrupt
+        try:
+            with user_errors(parser.prog):
+                return _inspect(args, progress)
+        except KeyboardInterrupt:
+            interrupt_taken()
+            return interrupted(parser.prog, progress.kept(args.out))
+
+
+def _inspect(args, progress: Progress) -> int:
+    folder_exists(args.out, "--out")
+    welds = load_weld_scenario(args.scenario)
+    chosen = [welds.weld(args.weld)] if args.weld else list(welds.welds)
+    # file names from every weld of the file, so that a weld's do not depend on --weld
+    stems = unique_names((w.name for w in welds.welds), "weld")
+    selected = [
+        (w, s) for w, s in zip(welds.welds, stems, strict=True) if any(w is c for c in chosen)
+    ]
+    # every file of the run, checked before the first inspection
+    check_targets(
+        [path for _, stem in selected for path in weld_files(args.out, stem)],
+        force=args.force,
+    )
+    for weld, stem in selected:
+        if stem != weld.name:
+            print(f"weld {printable(repr(weld.name))}: its files are {stem}_*")
+    scenario = welds.scenario
+    robot = scenario.load_robot()
+    ok = True
+    batch = progress.batch  # a weld that fails or cannot be written: the next one is inspected
+    for weld, stem in selected:
+        files = weld_files(args.out, stem)
+        progress.current = (weld.name, files)
+        inspection = batch.save(
+            [],
+            lambda weld=weld: inspect_weld(scenario, weld, robot, welds.settings),
+            what=f"weld {printable(repr(weld.name))}",
         )
-        for weld, stem in selected:
-            if stem != weld.name:
-                print(f"weld {printable(repr(weld.name))}: its files are {stem}_*")
-        scenario = welds.scenario
-        robot = scenario.load_robot()
-        ok = True
-        batch = Batch()  # a weld that fails or cannot be written: the next one is inspected
-        for weld, stem in selected:
-            inspection = batch.save(
-                [],
-                lambda weld=weld: inspect_weld(scenario, weld, robot, welds.settings),
-                what=f"weld {printable(repr(weld.name))}",
-            )
-            if inspection is None:
-                ok = False
-                continue
-            report = inspection_report(inspection)
-            report["scenario"] = scenario.name
-            save_inspection(inspection, report, robot.model, args.out, stem, batch)
-            print(format_report(report))
-            print()
-            ok &= report["ok"]
-            if args.viewer:
-                _replay(robot, inspection)
-        batch.check()  # after every weld: each result that could be written is
+        if inspection is None:
+            progress.current = None
+            ok = False
+            continue
+        report = inspection_report(inspection)
+        report["scenario"] = scenario.name
+        save_inspection(inspection, report, robot.model, args.out, stem, batch)
+        if all(path in batch.written for path in files):
+            progress.saved.append(weld.name)
+        progress.current = None
+        print(format_report(report))
+        print()
+        ok &= report["ok"]
+        if args.viewer:
+            _replay(robot, inspection)
+    batch.check()  # after every weld: each result that could be written is
     return 0 if ok else 1
 
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import signal
 import sys
 from pathlib import Path
 
@@ -36,13 +35,24 @@ from robin_pin.output import (
     ProgramParser,
     atomic_path,
     check_targets,
+    ending_signals,
     error_line,
+    folder_exists,
+    interrupt_taken,
+    interrupted,
     number_flag,
     user_errors,
     write_atomic,
 )
-from robin_pin.runs import Run, format_summaries, run_scenario, summarize, write_csv
-from robin_pin.scenario import load_scenario, shipped_scenarios
+from robin_pin.runs import (
+    Run,
+    format_summaries,
+    jog_scenarios,
+    load_jog_scenario,
+    run_scenario,
+    summarize,
+    write_csv,
+)
 
 PROG = "jog_demo.py"
 HTML_FPS = 20.0  # frames per second of the --html animation
@@ -64,7 +74,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument(
         "--scenario",
         default="seed",
-        help=f"shipped name ({', '.join(shipped_scenarios())}) or a TOML file",
+        help=f"shipped JOG scenario ({', '.join(jog_scenarios())}) or a TOML file\n"
+        "(weld scenarios, with [[welds]]: scripts/inspect_weld.py)",
     )
     parser.add_argument(
         "--script", action="store_true", help="play the scenario's JOG script, no keyboard"
@@ -108,10 +119,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         parser.error(
             f"--key-timeout {args.key_timeout} must not exceed --key-delay {args.key_delay}"
         )
-    if args.out is not None and args.out.exists() and not args.out.is_dir():
-        parser.error(f"--out {str(args.out)!r} exists and is not a folder")
-    html_folder = None if args.html is None else args.html.parent
-    if html_folder and not html_folder.is_dir() and html_folder.resolve() != _resolve(args.out):
+    # a name too long, a NUL byte, a file on the way: one line (OutputError), not a traceback
+    if args.out is not None:
+        folder_exists(args.out, "--out")
+    if (
+        args.html is not None
+        and not folder_exists(args.html.parent, "--html folder")
+        and _resolve(args.html.parent) != _resolve(args.out)
+    ):
         parser.error(f"--html {str(args.html)!r}: folder {str(args.html.parent)!r} does not exist")
     return args
 
@@ -136,10 +151,6 @@ def _say(*args, **kwargs) -> None:
 
 def _resolve(path: Path | None) -> Path | None:
     return None if path is None else path.resolve()
-
-
-def _interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt  # SIGTERM, SIGHUP: end as Ctrl-C does, saving what was run
 
 
 def _resample(run: Run, fps: float) -> list:
@@ -249,8 +260,11 @@ def _viewer_options(scenario) -> dict:
 def main(argv: list[str] | None = None) -> int:
     """The program; a user error is one line on stderr and exit status 2 (a bug keeps its
     traceback)."""
-    with user_errors(PROG):
-        return _main(argv)
+    with user_errors(PROG), ending_signals():  # Ctrl-C, SIGTERM, SIGHUP: KeyboardInterrupt
+        try:
+            return _main(argv)
+        except KeyboardInterrupt:  # while loading, before the run: nothing to keep
+            return interrupted(PROG, "nothing was run yet")
 
 
 def _main(argv: list[str] | None) -> int:
@@ -270,7 +284,7 @@ def _main(argv: list[str] | None) -> int:
         )
         return 2
     try:
-        scenario = load_scenario(args.scenario)
+        scenario = load_jog_scenario(args.scenario)
         # every file the run will write, checked before it starts
         check_targets(output_files(args, scenario), force=args.force)
         robot = scenario.load_robot()
@@ -286,9 +300,6 @@ def _main(argv: list[str] | None) -> int:
     except (RobinError, OSError) as error:  # OSError: a scenario file that cannot be read
         _say(f"{PROG}: error: {error_line(error)}", file=sys.stderr)
         return 2
-    for name in ("SIGTERM", "SIGHUP"):
-        if hasattr(signal, name):
-            signal.signal(getattr(signal, name), _interrupt)
 
     viewer, compare, status = None, None, 0
     try:
@@ -316,6 +327,7 @@ def _main(argv: list[str] | None) -> int:
                 keys = kb.Keyboard(key_delay=args.key_delay, key_timeout=args.key_timeout)
                 kb.run_keyboard(session, keys, viewer=viewer)
         except KeyboardInterrupt:
+            interrupt_taken()
             status = 130
             _say("\ninterrupted: keeping what was run")
             if viewer is not None:  # a terminal's Ctrl-C reached its server too
@@ -340,6 +352,7 @@ def _main(argv: list[str] | None) -> int:
             with contextlib.suppress(EOFError):
                 input(f"the run is loaded as an animation in {viewer.url}; press Enter to quit ")
     except KeyboardInterrupt:
+        interrupt_taken()
         _say("\ninterrupted", file=sys.stderr)
         return 130
     finally:

@@ -12,8 +12,10 @@ import importlib.util
 import json
 import os
 import random
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -21,6 +23,9 @@ import pytest
 from robin_pin import output
 from robin_pin.checks import LENGTH
 from robin_pin.exceptions import OutputError, RobinError
+from robin_pin.jog import JogController
+from robin_pin.runs import RunInterrupted, run_scenario
+from robin_pin.scenario import load_scenario, read_scenario_file, shipped_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 JOG = ROOT / "scripts" / "jog_demo.py"
@@ -361,6 +366,204 @@ def test_bad_input_is_one_line_and_exit_2_never_a_traceback(tmp_path):
         assert result.stdout == "", (args, result.stdout)
 
 
+# -- every path flag: names too long, NUL bytes, a file on the way ----------------------------
+
+
+def _status(module, argv: list, capsys) -> tuple[int, str, str]:
+    """``module.main(argv)`` in this process (a NUL byte cannot be passed to a command):
+    its exit status, stdout and stderr."""
+    try:
+        status = module.main([str(a) for a in argv])
+    except SystemExit as error:
+        status = error.code
+    captured = capsys.readouterr()
+    return status, captured.out, captured.err
+
+
+def test_every_path_flag_too_long_nul_or_through_a_file_is_one_line(tmp_path, scenario, capsys):
+    file = tmp_path / "file"
+    file.write_text("")
+    (tmp_path / "welds.toml").write_text(WELD_SCENARIO + seam("w"))
+    long = "h" * 300  # more than the 255 bytes a file name may have
+    bad = {
+        "long": tmp_path / long,
+        "long_inside": tmp_path / long / "x",
+        "nul": f"{tmp_path}/a\x00b",
+        "nul_inside": f"{tmp_path}/a\x00b/x",
+        "through_a_file": file / "sub",
+        "a_file": file,
+    }
+    html = {name: f"{path}.html" for name, path in bad.items() if name != "a_file"}
+    html |= {"in_a_file": file / "x.html", "through_a_file_deep": file / "sub" / "x.html"}
+    welds = ["--scenario", tmp_path / "welds.toml"]
+    cases = [
+        *((JOG, ["--no-viewer", "--script", "--out", p], n) for n, p in bad.items()),
+        *((JOG, ["--no-viewer", "--script", "--html", p], n) for n, p in html.items()),
+        *((JOG, ["--no-viewer", "--script", "--scenario", p], n) for n, p in bad.items()),
+        *((CLEARANCE, ["--scenario", scenario, "--out", p], n) for n, p in bad.items()),
+        *((CLEARANCE, ["--scenario", p], n) for n, p in bad.items()),
+        *((WELD, [*welds, "--out", p], n) for n, p in bad.items()),
+        *((WELD, ["--scenario", p, "--out", tmp_path / "out"], n) for n, p in bad.items()),
+        (WELD, [*welds, "--out", tmp_path / "out", "--weld", long], "long weld"),
+        (WELD, [*welds, "--out", tmp_path / "out", "--weld", "w\x00"], "nul weld"),
+    ]
+    modules = {script: _module(script) for script in (JOG, CLEARANCE, WELD)}
+    for script, argv, name in cases:
+        if script is JOG and "--scenario" not in argv:
+            argv = ["--scenario", scenario, *argv]
+        status, out, err = _status(modules[script], argv, capsys)
+        shown = (script.name, name, argv[-1])
+        assert status == 2 and "Traceback" not in err, (*shown, status, err)
+        assert len(err.splitlines()) == 1 and err.startswith(f"{script.name}: error: "), err
+        assert out == "", (*shown, out)  # nothing was run
+    assert sorted(os.listdir(tmp_path)) == ["file", "short.toml", "welds.toml"]
+
+
+# -- Ctrl-C, SIGTERM: one line, exit 130, what was computed kept -------------------------------
+
+
+def _wait_for(condition, what: str, process: subprocess.Popen, timeout: float = 90) -> None:
+    end = time.monotonic() + timeout
+    while not condition():
+        if process.poll() is not None:
+            pytest.fail(f"the program ended ({process.returncode}) before {what}")
+        if time.monotonic() > end:
+            process.kill()
+            pytest.fail(f"no {what} after {timeout} s")
+        time.sleep(0.05)
+
+
+def _interrupt(process: subprocess.Popen, number: int) -> tuple[str, str]:
+    process.send_signal(number)
+    try:
+        return process.communicate(timeout=60)
+    finally:
+        process.kill()
+
+
+def _popen(script: Path, *args: object, cwd: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, str(script), *map(str, args)],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=cwd,
+    )
+
+
+def _one_interrupted_line(process: subprocess.Popen, err: str, script: Path) -> str:
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert process.returncode == output.INTERRUPTED, (process.returncode, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{script.name}: interrupted: "), err
+    return lines[0]
+
+
+@pytest.mark.parametrize("number", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupted_weld_inspection_keeps_the_welds_finished(tmp_path, number):
+    # a 5 mm seam, then a slow one of about 13,000 control steps
+    text = WELD_SCENARIO + seam("first") + seam("slow", z_end=0.55, speed=0.001)
+    (tmp_path / "welds.toml").write_text(text)
+    out = tmp_path / "out"
+    process = _popen(WELD, "--scenario", "welds.toml", "--out", out, cwd=tmp_path)
+    # the plot's PNG is the first weld's last file: then the slow one is being inspected
+    _wait_for(lambda: (out / "first_developed_view.png").exists(), "first weld", process)
+    time.sleep(0.3)
+    _, err = _interrupt(process, number)
+    line = _one_interrupted_line(process, err, WELD)
+    assert "'first'" in line and "'slow' interrupted" in line, line
+    first = {f"first{suffix}" for suffix in _weld_suffixes()}
+    assert set(os.listdir(out)) == first  # no temporary file, nothing of the slow weld
+    assert json.loads((out / "first_report.json").read_text())["weld"]["name"] == "first"
+
+
+def _weld_suffixes() -> tuple[str, ...]:
+    return ("_trajectory.csv", "_report.json", "_developed_view.png", "_developed_view.svg")
+
+
+@pytest.mark.parametrize("number", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupted_clearance_report_keeps_the_run_so_far(tmp_path, number):
+    # 40,000 control steps: several seconds of run before the 3D distances
+    long = SCENARIO.replace("duration = 0.2", "duration = 80.0")
+    (tmp_path / "long.toml").write_text(long)
+    out = tmp_path / "out"
+    process = _popen(CLEARANCE, "--scenario", "long.toml", "--out", out, cwd=tmp_path)
+    _wait_for(out.is_dir, "--out checked", process)  # just before the run
+    time.sleep(1.5)
+    stdout, err = _interrupt(process, number)
+    line = _one_interrupted_line(process, err, CLEARANCE)
+    assert f"kept {out}/trajectory.csv (the run to t = " in line, line
+    assert "not written: clearance.csv, report.txt" in line, line
+    assert os.listdir(out) == ["trajectory.csv"] and stdout == ""
+    rows = (out / "trajectory.csv").read_text().splitlines()
+    assert 10 < len(rows) < 40_000, len(rows)
+    last = float(rows[-1].split(",")[0])
+    assert f"t = {last:.2f} s of 160.00 s)" in line, (line, last)
+
+
+def test_an_interrupted_run_keeps_every_instant_played(scenario, monkeypatch):
+    loaded = load_scenario(scenario)
+    robot = loaded.load_robot()
+    step, calls = JogController.step, []
+
+    def interrupted_step(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) > 30:
+            raise KeyboardInterrupt
+        return step(self, *args, **kwargs)
+
+    monkeypatch.setattr(JogController, "step", interrupted_step)
+    with pytest.raises(RunInterrupted) as info:
+        run_scenario(loaded, robot=robot)
+    run = info.value.run
+    assert isinstance(info.value, KeyboardInterrupt)
+    assert len(run.times) == len(run.q) == len(run.x) == len(run.commanded) == 30
+    assert len(run.point_clearance) == len(run.limited) == len(run.safety_scale) == 30
+    monkeypatch.setattr(JogController, "step", step)
+    whole = run_scenario(loaded, robot=robot)
+    assert (run.q == whole.q[:30]).all() and (run.x == whole.x[:30]).all()
+
+
+# -- clearance_report: a pipe too short for the run ------------------------------------------
+
+
+def test_a_pipe_too_short_for_the_inlets_or_the_robot_is_refused(tmp_path):
+    result = run(CLEARANCE, "--scenario", "seed", "--pipe-length", "0.1", cwd=tmp_path)
+    line = assert_user_error(result, CLEARANCE, "--pipe-length 0.1 m", "at least", "inlet")
+    assert result.stdout == ""  # before the run
+    needed = float(line.split("at least ")[1].split(" m")[0])
+    assert needed > 2 * (0.62 + 0.06)  # the second inlet's far edge, on both sides of z = 0
+    # long enough for the inlets and the start, not for the robot going up the pipe
+    text = SCENARIO.replace("xdot = [0.025, 0.0, 0.0, 0.0]", "xdot = [0.0, 0.05, 0.0, 0.0]")
+    (tmp_path / "up.toml").write_text(text.replace("duration = 0.2", "duration = 4.0", 1))
+    result = run(CLEARANCE, "--scenario", "up.toml", "--pipe-length", "1.4", "--out", "out",
+                 cwd=tmp_path)  # fmt: skip
+    line = assert_user_error(result, CLEARANCE, "--pipe-length 1.4 m", "over the run")
+    assert "kept out/trajectory.csv" in line  # the run, saved first
+    assert os.listdir(tmp_path / "out") == ["trajectory.csv"]
+
+
+# -- --help: the scenarios each program takes ------------------------------------------------
+
+
+def test_help_lists_only_the_scenarios_each_program_takes(scenario, capsys):
+    welds = [name for name in shipped_scenarios() if "welds" in read_scenario_file(name)[0]]
+    jog = [name for name in shipped_scenarios() if name not in welds]
+    assert welds and jog
+    for script, names in ((JOG, jog), (CLEARANCE, jog), (WELD, welds)):
+        module = _module(script)
+        status, out, _ = _status(module, ["--help"], capsys)
+        text = " ".join(out.split())
+        assert status == 0 and f"({', '.join(names)})" in text, (script.name, text)
+        if script is not WELD:
+            assert "inspect_weld.py" in text
+            for name in welds:  # a weld scenario: refused, naming the program for it
+                argv = ["--scenario", name] + (["--no-viewer", "--script"] if script is JOG else [])
+                status, out, err = _status(module, argv, capsys)
+                assert status == 2 and "inspect_weld.py" in err and out == "", err
+
+
 # -- robin_pin.output ------------------------------------------------------------------------
 
 
@@ -380,6 +583,32 @@ def test_a_failing_writer_leaves_the_old_file_intact(tmp_path):
     assert os.listdir(tmp_path) == ["result.csv"]  # no temporary left
     output.write_atomic(path, "new")
     assert path.read_text() == "new" and os.listdir(tmp_path) == ["result.csv"]
+
+
+def test_an_interrupt_never_leaves_a_temporary_file(tmp_path, monkeypatch):
+    path = tmp_path / "result.txt"
+    path.write_text("old")
+    with pytest.raises(KeyboardInterrupt), output.atomic_open(path) as stream:
+        stream.write("new, half")
+        raise KeyboardInterrupt  # Ctrl-C, or SIGTERM in a program (ending_signals)
+    with pytest.raises(KeyboardInterrupt), output.atomic_path(path) as temporary:
+        temporary.write_text("new, half")
+        raise KeyboardInterrupt
+    assert path.read_text() == "old" and os.listdir(tmp_path) == ["result.txt"]
+    # Ctrl-C just after the temporary file is made, before anything could remove it
+    made = output.tempfile.mkstemp
+
+    def mkstemp(*args, **kwargs):
+        handle = made(*args, **kwargs)
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.01)  # delivered here unless held back
+        return handle
+
+    monkeypatch.setattr(output.tempfile, "mkstemp", mkstemp)
+    for opened in (output.atomic_open, output.atomic_path):
+        with pytest.raises(KeyboardInterrupt), opened(path):
+            pytest.fail("the interrupt came after the file was opened")
+        assert path.read_text() == "old" and os.listdir(tmp_path) == ["result.txt"]
 
 
 def test_a_full_disk_is_an_output_error_and_the_old_file_stays(tmp_path, monkeypatch):
