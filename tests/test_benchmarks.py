@@ -66,7 +66,7 @@ def obstacles_on_the_arm(robot, q):
 def test_matlab_style_baseline_gives_the_controller_qdot(cells, margin, rng):
     # velocity limits far away and a tiny dt: no damping or limit acts, so the controller's
     # qdot is eq. (11) exactly, as the baseline computes it
-    fast = {f"{part}_velocity": 1e3 for part in ("rail", "arm", "cell")}
+    fast = {f"{part}_velocity": 100.0 for part in ("rail", "arm", "cell")}
     robot = robin_pin.load("full", cells=cells, pipe_radius=RADIUS, **fast)
     params = {**robin_pin.default_parameters(), "pipe_radius": RADIUS}
     matlab_style = _matlab_style()
@@ -83,11 +83,11 @@ def test_matlab_style_baseline_gives_the_controller_qdot(cells, margin, rng):
         )
         baseline = matlab_style.MatlabStyleJog(params, obstacles, 0.08, cells=cells, **options)
         xdot = rng.normal(0.0, 0.02, 4)
-        step = controller.step(q, xdot, 1e-6)
+        step = controller.step(q, xdot, 1e-5)
         assert step.damping == 0.0 and step.limited_joints == ()
         assert step.velocity_scale == 1.0 and step.null_space_scale == 1.0
         np.testing.assert_allclose(baseline.qdot(q, xdot), step.qdot, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(baseline.step(q, xdot, 1e-6), step.q, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(baseline.step(q, xdot, 1e-5), step.q, rtol=0, atol=1e-12)
         terms = controller.objective_terms(q)
         active_points += int(np.count_nonzero(terms.w1))
         active_links += int(np.count_nonzero(terms.w3))

@@ -249,7 +249,7 @@ def test_seed_scenario_keeps_every_point_and_link_out_of_the_obstacles():
         (
             lambda c, q: c.step(q, np.zeros(4), 0.0),
             robin_pin.ParameterError,
-            r"dt = 0.0 is outside its range \[1e-05, 1\] s",
+            r"dt = 0.0 is outside its range \[1e-05, 0.02\] s",
         ),
         (
             lambda c, q: c.step(q, np.zeros(4), -1e-3),

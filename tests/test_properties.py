@@ -62,7 +62,7 @@ def commands(dim: int, scale: tuple[float, ...]):
     )
 
 
-time_steps = st.one_of(st.sampled_from([1e-3, 0.004, 0.02]), st.floats(1e-4, 0.05))
+time_steps = st.one_of(st.sampled_from([1e-3, 0.004, 0.02]), st.floats(1e-4, 0.02))
 
 
 def obstacles(radius: float):
