@@ -216,7 +216,8 @@ def test_an_inspection_tracks_at_most_max_tracked_steps(welds, robot, monkeypatc
     controller = scenario.controller(robot)
     q = scenario.start_configuration(robot, controller)
     weld = tiny_weld(controller, q)
-    monkeypatch.setattr(robin_pin.weld, "MAX_TRACKED_STEPS", 10)
+    monkeypatch.setattr(robin_pin.weld.inspection, "MAX_TRACKED_STEPS", 10)
+    monkeypatch.setattr(robin_pin.weld.tracking, "MAX_TRACKED_STEPS", 10)
     inspection = inspect_weld(scenario, weld, robot, welds.settings, q=q, controller=controller)
     tracking = inspection.tracking
     assert len(tracking.times) == 10 + 1  # the steps and the end row

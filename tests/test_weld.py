@@ -330,7 +330,7 @@ def test_time_law_slows_where_the_arm_cannot_keep_up(welds, robot, inspected):
 def test_3d_clearance_is_optional(monkeypatch, robot, welds):
     import sys
 
-    from robin_pin import weld as weld_module
+    from robin_pin.weld import clearances as weld_module
 
     monkeypatch.setitem(sys.modules, "robin_pin.clearance", None)  # as if it were not there
     result = weld_module._clearance_3d(robot, R, welds.scenario.obstacles, robot.q0[None])
