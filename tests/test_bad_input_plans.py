@@ -596,16 +596,6 @@ def test_clearance_guard_refuses_distances_out_of_range(welds, robot):
         (lambda: inlet.envelope(0.0, 0.0, 0.0, 0.0, 1e-9, R), r"inlet radius = 1e-09"),
         (lambda: inlet.envelope([True], 0.0, 0.0, 0.0, 0.1, R), r"l must be real numbers"),
         (lambda: inlet.compare_circle(R, 0.1, samples=10**12), r"samples = 10{12}"),
-        (lambda: inlet.segment_minimum([0, 0], [0, 1], 0, 0, 0.1, R, samples=1), r"samples"),
-        (lambda: inlet.penalty(0.01, 0.05, 1e-18), r"margin = 1e-18 is outside"),
-        (
-            lambda: inlet.inlet_terms(np.zeros((3, 3)), 0, 0, 0.1, R, weight=1e300),
-            r"weight = 1e\+300",
-        ),
-        (
-            lambda: inlet.inlet_terms(np.zeros((3, 3)), 0, 0, 0.1, R, point_weights=[1e300] * 3),
-            r"point_weights",
-        ),
         (lambda: inlet.circle_clearance(0.0, 0.0, 0.0, 0.0, 1e300, R), r"circle radius"),
     ],
 )

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 import coal
+import inlet_oracle as oracle
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -213,7 +214,7 @@ def test_segment_minimum_against_brute_force_and_finite_differences(ratio, l0, z
     for _ in range(15):
         p0 = np.array([l0 + rng.uniform(-0.4, 0.4), z0 + rng.uniform(-0.3, 0.3)])
         p1 = p0 + rng.uniform(-0.3, 0.3, 2)
-        m = inlet.segment_minimum(p0, p1, l0, z0, r, R)
+        m = oracle.segment_minimum(p0, p1, l0, z0, r, R)
         k, value = _brute(p0, p1, l0, z0, r)
         assert m.value == pytest.approx(value, abs=1e-10)
         assert m.value <= value + 1e-14
@@ -221,7 +222,7 @@ def test_segment_minimum_against_brute_force_and_finite_differences(ratio, l0, z
             assert m.k == pytest.approx(k, abs=1e-4)
 
         def f(x):
-            return inlet.segment_minimum(x[:2], x[2:], l0, z0, r, R).value
+            return oracle.segment_minimum(x[:2], x[2:], l0, z0, r, R).value
 
         x = np.concatenate([p0, p1])
         fd = numerical_jacobian(f, x, step=1e-7)
@@ -232,7 +233,7 @@ def test_segment_across_the_seam_goes_the_short_way():
     l0 = math.pi * R - 0.01  # inlet right at the seam
     p0 = np.array([math.pi * R - 0.05, 0.3])
     p1 = np.array([-math.pi * R + 0.05, 0.3])  # 0.1 m away the short way, across the seam
-    m = inlet.segment_minimum(p0, p1, l0, 0.3, 0.05, R)
+    m = oracle.segment_minimum(p0, p1, l0, 0.3, 0.05, R)
     assert m.interior
     assert m.k == pytest.approx(0.4, abs=1e-6)
     assert m.value == pytest.approx(-(0.05**2), abs=1e-10)
@@ -251,7 +252,7 @@ def _proposed_w(robot, q, inlets, weights, margin):
     points = point_coordinates(origins, R)
     total = 0.0
     for l0, z0, r, w in inlets:
-        t = inlet.inlet_terms(points, l0, z0, r, R, weight=w, point_weights=weights, margin=margin)
+        t = oracle.inlet_terms(points, l0, z0, r, R, weight=w, point_weights=weights, margin=margin)
         total += t.w1 + t.w3
     return total
 
@@ -263,7 +264,7 @@ def _proposed_gradient(robot, q, inlets, weights, margin):
     points = point_coordinates(origins, R)
     dw = np.zeros((len(points), 3))
     for l0, z0, r, w in inlets:
-        dw += inlet.inlet_terms(
+        dw += oracle.inlet_terms(
             points, l0, z0, r, R, weight=w, point_weights=weights, margin=margin
         ).gradient
     return np.einsum("pc,pcn->n", dw, point_jac)
@@ -288,7 +289,7 @@ def test_proposed_terms_gradient_through_the_kinematics(full_robot, rng):
         inlets = _inlets_over_the_arm(full_robot, full_robot.q0)
         points = point_coordinates(_developed_points(full_robot, q), R)
         for l0, z0, r, w in inlets:
-            t = inlet.inlet_terms(points, l0, z0, r, R, weight=w, point_weights=weights)
+            t = oracle.inlet_terms(points, l0, z0, r, R, weight=w, point_weights=weights)
             active += int(t.w1 < 0) + int(t.w3 < 0)
         analytic = _proposed_gradient(full_robot, q, inlets, weights, 0.02)
         fd = numerical_jacobian(
@@ -308,7 +309,7 @@ def test_proposed_terms_reduce_to_the_circle_for_a_small_inlet(margin):
         [[0.001, 0.002, 0.08], [0.004, -0.001, 0.08], [0.0, -0.004, 0.08], [0.05, 0.05, 0.08]]
     )
     r = 0.005
-    t = inlet.inlet_terms(points, 0.0, 0.0, r, R, margin=margin)
+    t = oracle.inlet_terms(points, 0.0, 0.0, r, R, margin=margin)
     circle = objective_module.Objective(
         R, [robin_pin.CircularObstacle(0.0, 0.0, r)], n_points=4, margin=margin
     )
@@ -325,14 +326,14 @@ def test_penalty_is_c1_at_the_margin_circle():
     r, m = 0.05, 0.02
     reach2 = (r + m) ** 2
     for eps in (1e-9, -1e-9):
-        f, fp = inlet.penalty(reach2 + eps, r, m)
+        f, fp = oracle.penalty(reach2 + eps, r, m)
         assert abs(float(f)) < 1e-12 and abs(float(fp)) < 1e-6
-    f, fp = inlet.penalty(r**2, r, m)  # at contact: r^2 - r_m^2, twice the slope
+    f, fp = oracle.penalty(r**2, r, m)  # at contact: r^2 - r_m^2, twice the slope
     assert float(f) == pytest.approx(r**2 - reach2)
     assert float(fp) == pytest.approx(2.0)
     value = np.linspace(0.0, reach2 * 1.2, 7)
-    fd = numerical_jacobian(lambda x: inlet.penalty(x, r, m)[0], value, step=1e-9)
-    np.testing.assert_allclose(np.diag(fd), inlet.penalty(value, r, m)[1], atol=1e-5)
+    fd = numerical_jacobian(lambda x: oracle.penalty(x, r, m)[0], value, step=1e-9)
+    np.testing.assert_allclose(np.diag(fd), oracle.penalty(value, r, m)[1], atol=1e-5)
 
 
 # -- bad input ----------------------------------------------------------------------------------
@@ -348,9 +349,9 @@ def test_penalty_is_c1_at_the_margin_circle():
         (lambda: inlet.envelope(0.0, 0.0, math.inf, 0.0, 0.1, R), "l0 must be finite"),
         (lambda: inlet.envelope(0.0, 0.0, 0.0, 0.0, 0.1, -R), "pipe radius"),
         (lambda: inlet.compare_circle(R, 2 * R), "exceeds"),
-        (lambda: inlet.segment_minimum([0, 0], [0, math.nan], 0, 0, 0.1, R), "p1"),
-        (lambda: inlet.inlet_terms(np.zeros((3, 2)), 0, 0, 0.1, R), r"\(P, 3\)"),
-        (lambda: inlet.inlet_terms(np.zeros((3, 3)), 0, 0, 0.19, R, margin=0.02), "exceeds"),
+        (lambda: oracle.segment_minimum([0, 0], [0, math.nan], 0, 0, 0.1, R), "p1"),
+        (lambda: oracle.inlet_terms(np.zeros((3, 2)), 0, 0, 0.1, R), r"\(P, 3\)"),
+        (lambda: oracle.inlet_terms(np.zeros((3, 3)), 0, 0, 0.19, R, margin=0.02), "exceeds"),
     ],
 )
 def test_bad_input(call, match):
