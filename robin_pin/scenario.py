@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import re
 import reprlib
+import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
@@ -25,7 +26,6 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-import tomllib
 
 from robin_pin.checks import (
     ANGLE,

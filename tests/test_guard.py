@@ -309,7 +309,7 @@ def test_report_matches_the_exact_clearance(seed, truth, guard_truth):
     [
         (0.002, 0.002, "greater than stop"),
         (0.001, 0.002, "greater than stop"),
-        (0.02, -0.001, "stop must be finite and >= 0"),
+        (0.02, -0.001, "stop = -0.001 is outside its range"),
         (math.nan, 0.0, "slow must be finite"),
         (math.inf, 0.0, "slow must be finite"),
         (0.02, math.nan, "stop must be finite"),

@@ -4,12 +4,12 @@ the primitives that Pinocchio's own URDF parser builds, and closed-form cases.""
 from __future__ import annotations
 
 import math
+import tomllib
 
 import coal
 import numpy as np
 import pinocchio as pin
 import pytest
-import tomllib
 from conftest import random_configuration
 from replay3d import (
     PIPE_EXEMPT,

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import csv
 import textwrap
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
-import tomllib
 
 import robin_pin
 from robin_pin.runs import run_scenario, summarize, write_csv
