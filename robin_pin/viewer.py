@@ -17,17 +17,24 @@ of the orbit camera. Lengths are in metres, angles in radians.
 
 The web server is meshcat's own ZMQ/websocket bridge, run in a child process that binds
 both of its sockets to a loopback address only (meshcat 0.3's ``meshcat-server`` listens on
-all interfaces). It answers only requests that carry a random key it gives its parent, and
-web requests for its own loopback host and port (others get 403): another local process
-cannot jam it, nor a web page reach it through DNS rebinding. The child ends when
-:meth:`MeshcatServer.close` is called, at interpreter exit, or when this process dies (it
-watches its stdin pipe).
+all interfaces). Its ZMQ socket takes only peers that log in with a random key it gives its
+parent (ZMTP's PLAIN mechanism, checked while they connect: another process gets no message
+to it at all, and a message part over :data:`MAX_MESSAGE` disconnects its sender before it
+is read), and it answers web requests for its own loopback host and port only (others get
+403): another local process cannot jam it, nor a web page reach it through DNS rebinding.
+Pages are the server's own business: one whose connection is gone is dropped, one that
+does not read what it is sent misses frames (it gets the whole scene once it has caught
+up) and is closed after :data:`PAGE_STALE` s, at most :data:`MAX_PAGES` are served; none of
+it ever ends the live view. The child ends when :meth:`MeshcatServer.close` is called, at
+interpreter exit, or when this process dies (it watches its stdin pipe).
 
 The JOG loop never waits for the server: :meth:`RobinViewer.display` hands its frame to a
 sender thread (a queue of one frame: while the server is busy, newer frames replace the
 pending one) and returns. A server that ended or did not answer within the viewer's
 ``timeout`` (2 s) ends the live view once and for all; :attr:`RobinViewer.error` says why,
-and :meth:`~RobinViewer.display` raises it from then on.
+and :meth:`~RobinViewer.display` raises it from then on. The deadline holds whatever holds
+up the sender (signals interrupting its waits, a failure in it): ``display`` itself ends
+the view :data:`GRACE` s past it.
 """
 
 from __future__ import annotations
@@ -37,6 +44,7 @@ import contextlib
 import ipaddress
 import math
 import os
+import select
 import selectors
 import subprocess
 import sys
@@ -60,7 +68,7 @@ with warnings.catch_warnings():  # meshcat 0.3 imports the deprecated zmq.eventl
     from meshcat.animation import Animation
     from pinocchio.visualize import MeshcatVisualizer
 
-from robin_pin.checks import LENGTH, PERIOD, POSITION, Range, real
+from robin_pin.checks import LENGTH, POSITION, Range, real
 from robin_pin.description import default_parameters
 from robin_pin.developed_view import check_radius, developed_view, point_coordinates, wrap_l
 from robin_pin.exceptions import ConfigurationError, ParameterError, RobinError, SingularityError
@@ -106,6 +114,8 @@ GAP = Range(0.0, LENGTH.upper, "m")
 TRAIL = Range(2, 100_000, "")
 #: Repetitions of an animation.
 REPETITIONS = Range(1, 1_000_000, "")
+#: The time step of an animation (its frames; not the control period): 10 us to 1 s.
+FRAME_STEP = Range(1e-5, 1.0, "s")
 
 
 def _integer(name: str, value: object, within: Range) -> int:
@@ -127,9 +137,22 @@ SLOW_FACTOR = 10.0
 ANSWER = Range(0.05, 60.0, "s")
 #: Accepted start-up timeouts of the server [s].
 STARTUP = Range(0.1, 600.0, "s")
-#: The largest ZMQ message part the server takes [bytes] (a bigger one disconnects its
-#: sender); an animation of a 10 min run is about 150 MB.
-MAX_MESSAGE = 1 << 30
+#: The largest ZMQ message part the server takes [bytes]: libzmq disconnects a peer that
+#: announces a bigger one before reading it (``zmq.MAXMSGSIZE``). The viewer's largest part
+#: is a :data:`CHUNK` of a long animation (a scene command is at most ~30 kB, a frame of
+#: the live view ~17 kB in all, an animation ~6 kB per frame: ~70 MB for a 10 min run,
+#: sent in chunks).
+MAX_MESSAGE = 2 << 20
+#: Scene data longer than this [bytes] go to the server in chunks of this size.
+CHUNK = 1 << 20
+#: The pages (websockets) the server serves at once; more are refused (503).
+MAX_PAGES = 8
+#: A page that has not taken this much [bytes] of what was sent to it (beyond its largest
+#: message; each message counts 1 kB more, what the server holds for it) is behind: it
+#: misses the frames until it has taken all, then gets the whole scene again; a page behind
+#: for :data:`PAGE_STALE` s is closed. A frame of the live view is ~170 messages, ~17 kB.
+PAGE_LAG = 2 << 20
+PAGE_STALE = 10.0
 
 # Run in the child with ``python -c`` (so that it imports meshcat's server alone, not
 # pinocchio). It subclasses meshcat 0.3's bridge without calling its __init__, which would
@@ -138,21 +161,30 @@ MAX_MESSAGE = 1 << 30
 # first, so a page opened later binds it to empty groups), and ends at EOF on stdin.
 #
 # What it accepts: on ZMQ (a ROUTER socket, so that no peer can make it wait for another)
-# only requests [token, command, ...] from a REQ socket that carry the random token it
-# printed on its stdout (read by its parent only), and of these only meshcat's scene
-# commands, "batch" (several of them in one request, one answer), "url" and "get_scene";
-# anything else (another process's capture_image, garbage, random bytes) is dropped
-# unanswered. Over HTTP and the websocket: only requests whose Host header names a
-# loopback address with the server's port (no DNS rebinding), else 403; and no images
-# from the page (never asked for).
+# only peers that log in with the random token it printed on its stdout (read by its
+# parent only): ZMTP's PLAIN mechanism, checked by its own ZAP handler while the peer
+# connects, so that no other process gets a message to it at all (a message part bigger
+# than max_message disconnects the peer before it is read, a handshake included). Of
+# these, only requests [token, command, ...] from a REQ socket, and of these only meshcat's
+# scene commands, "batch" (several of them in one request, one answer, data split into
+# continuation triples (b"+", b"", more data)), "url" and "get_scene"; anything else is
+# dropped unanswered. Over HTTP and the websocket: only requests whose Host header names a
+# loopback address with the server's port (no DNS rebinding), else 403; nothing from the
+# page (images are never asked for), at most max_pages pages at once (503). A page whose
+# connection is gone is dropped (its error is never the viewer's), one that does not read
+# what it is sent is skipped and then closed, so that the server's memory stays bounded.
 _SERVER_SOURCE = r'''
-import asyncio, base64, hmac, os, sys
+import asyncio, base64, hmac, os, socket, sys, time
 
-def main(host, max_message):
-    import tornado.httpserver, tornado.ioloop, tornado.netutil, tornado.web, zmq
+def main(host, max_message, max_pages, page_lag, page_stale):
+    import tornado.httpserver, tornado.ioloop, tornado.netutil, tornado.web
+    import tornado.websocket, zmq
     from zmq.eventloop.zmqstream import ZMQStream
     from meshcat.servers.tree import SceneTree, walk
-    from meshcat.servers.zmqserver import MESHCAT_COMMANDS, VIEWER_ROOT, ZMQWebSocketBridge
+    from meshcat.servers.zmqserver import (
+        MESHCAT_COMMANDS, VIEWER_HTML, VIEWER_ROOT, StaticFileHandlerNoCache,
+        ZMQWebSocketBridge,
+    )
 
     token = os.urandom(32).hex().encode()
     commands = {c.encode() for c in MESHCAT_COMMANDS}
@@ -164,24 +196,73 @@ def main(host, max_message):
         def send(self, data):
             self.data = data
 
+    class Page(tornado.websocket.WebSocketHandler):
+        """A page's websocket: what was sent to it and not yet taken, and since when it is
+        behind (None: it has every frame)."""
+
+        def initialize(self, bridge):
+            self.bridge = bridge
+            self.backlog = 0
+            self.largest = 0
+            self.behind = None
+
+        async def get(self, *args, **kwargs):
+            if len(self.bridge.websocket_pool) >= max_pages:
+                self.set_status(503)
+                self.set_header("Connection", "close")
+                self.finish("too many pages")
+                return
+            await super().get(*args, **kwargs)
+
+        def open(self):
+            if len(self.bridge.websocket_pool) >= max_pages:
+                self.bridge.drop(self)
+                return
+            # what the kernel holds for the page is bounded too (256 kB, not up to 4 MB)
+            self.ws_connection.stream.socket.setsockopt(
+                socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 18
+            )
+            self.bridge.websocket_pool.add(self)
+            self.bridge.send_scene(self)
+
+        def on_message(self, message):
+            pass  # the page has nothing to say (images are never asked for)
+
+        def on_close(self):
+            self.bridge.websocket_pool.discard(self)
+
     class LoopbackBridge(ZMQWebSocketBridge):
         def __init__(self):
             self.host = host
             self.websocket_pool = set()
+            self.targets = None
             self.tree = SceneTree()
             self.ioloop = tornado.ioloop.IOLoop.current()
             sockets = tornado.netutil.bind_sockets(0, address=host)
             self.fileserver_port = sockets[0].getsockname()[1]
             self.app = self.make_app()
-            self.http_server = tornado.httpserver.HTTPServer(self.app)
+            self.http_server = tornado.httpserver.HTTPServer(
+                self.app, idle_connection_timeout=10.0
+            )
             self.http_server.add_sockets(sockets)
             self.web_url = "http://%s:%d/static/" % (host, self.fileserver_port)
+            self.zap_socket, self.zap_stream = self.setup_zap()
             self.zmq_socket, self.zmq_stream, _ = self.setup_zmq("tcp://%s:*" % host)
             self.zmq_url = self.zmq_socket.getsockopt_string(zmq.LAST_ENDPOINT)
 
         # ---- HTTP: only our own Host headers
         def make_app(self):
-            app = super().make_app()
+            app = tornado.web.Application(
+                [
+                    (
+                        r"/static/(.*)",
+                        StaticFileHandlerNoCache,
+                        {"path": VIEWER_ROOT, "default_filename": VIEWER_HTML},
+                    ),
+                    (r"/", Page, {"bridge": self}),
+                ],
+                websocket_max_message_size=1 << 16,
+            )
             names = {host, "127.0.0.1", "localhost", "[::1]"}
             allowed = {"%s:%d" % (name, self.fileserver_port) for name in names}
             find_handler = app.find_handler
@@ -196,14 +277,86 @@ def main(host, max_message):
             app.find_handler = guarded
             return app
 
-        def send_image(self, data):
-            pass  # images are never asked for: one from the page is dropped
+        # ---- the pages
+        def write(self, page, data):
+            """Queue one message to a page; a page whose connection is gone is dropped."""
+            try:
+                future = page.write_message(data, binary=True)
+            except Exception:  # closed or closing: the page's trouble, not ours
+                self.drop(page)
+                return
+            size = len(data) + 1024  # with what the server holds for each message
+            page.backlog += size
+            page.largest = max(page.largest, size)
 
-        # ---- ZMQ: only our own requests
+            def taken(future):
+                page.backlog -= size
+                if future.cancelled() or future.exception() is not None:
+                    self.drop(page)
+                elif page.backlog == 0:
+                    page.largest = 0
+                    if page.behind is not None and page in self.websocket_pool:
+                        page.behind = None  # it has caught up: the whole scene again
+                        self.send_scene(page)
+
+            future.add_done_callback(taken)
+
+        def drop(self, page):
+            """Forget a page and close its connection at once (freeing what it holds)."""
+            self.websocket_pool.discard(page)
+            connection = page.ws_connection
+            if connection is not None and connection.stream is not None:
+                connection.stream.close()
+
+        def begin_frame(self):
+            """The pages that get the commands of this request: those not behind."""
+            now = time.monotonic()
+            self.targets = []
+            for page in list(self.websocket_pool):
+                if page.behind is None and page.backlog <= page_lag + page.largest:
+                    self.targets.append(page)
+                elif page.behind is None:
+                    page.behind = now
+                elif now - page.behind > page_stale:
+                    self.drop(page)
+
+        def forward_to_websockets(self, frames):
+            pages = self.websocket_pool if self.targets is None else self.targets
+            for page in list(pages):
+                self.write(page, frames[2])
+
+        def send_image(self, data):
+            pass  # images are never asked for
+
+        # ---- ZMQ: only our own peers and requests
+        def setup_zap(self):
+            # ZMTP's authentication handler (ZAP) of this context: a peer logs in with the
+            # token while it connects, or is disconnected before it can send anything
+            socket = self.context.socket(zmq.REP)
+            socket.setsockopt(zmq.LINGER, 0)
+            socket.bind("inproc://zeromq.zap.01")
+            stream = ZMQStream(socket)
+            stream.on_recv(self.handle_zap)
+            return socket, stream
+
+        def handle_zap(self, frames):
+            # [version, request id, domain, address, identity, mechanism, credentials...]
+            ok = (
+                len(frames) == 8
+                and frames[5] == b"PLAIN"
+                and hmac.compare_digest(frames[7], token)
+            )
+            request_id = frames[1] if len(frames) > 1 else b""
+            status = [b"200", b"OK"] if ok else [b"400", b"refused"]
+            self.zap_socket.send_multipart([b"1.0", request_id, *status, b"", b""])
+
         def setup_zmq(self, url):
             socket = self.context.socket(zmq.ROUTER)
             socket.setsockopt(zmq.LINGER, 0)
             socket.setsockopt(zmq.MAXMSGSIZE, max_message)
+            socket.setsockopt(zmq.HANDSHAKE_IVL, 5000)
+            socket.setsockopt(zmq.PLAIN_SERVER, 1)
+            socket.setsockopt(zmq.ZAP_DOMAIN, b"robin_pin")
             socket.bind(url)
             stream = ZMQStream(socket)
             stream.on_recv(self.handle_zmq)
@@ -217,6 +370,8 @@ def main(host, max_message):
                 answer = self.answer(frames[3:])
             except Exception as error:  # a bad request of ours: say so, stay up
                 answer = ("error: %s: %s" % (type(error).__name__, error)).encode()
+            finally:
+                self.targets = None
             self.zmq_socket.send_multipart([frames[0], b"", answer])
 
         def answer(self, request):
@@ -225,8 +380,18 @@ def main(host, max_message):
                 parts = request[1:]
                 if len(parts) % 3:
                     return b"error: a batch holds (command, path, data) triples"
+                items = []
                 for i in range(0, len(parts), 3):
-                    answer = self.command(parts[i : i + 3])
+                    command, path, data = parts[i : i + 3]
+                    if command != b"+":
+                        items.append((command, path, [data]))
+                    elif items and path == b"":
+                        items[-1][2].append(data)
+                    else:
+                        return b"error: a continuation without its command"
+                self.begin_frame()
+                for command, path, data in items:
+                    answer = self.command([command, path, b"".join(data)])
                     if answer != b"ok":
                         return answer
                 return b"ok"
@@ -234,6 +399,7 @@ def main(host, max_message):
                 return self.static_html().encode("utf-8")
             if command == b"url" and len(request) == 1:
                 return self.web_url.encode("utf-8")
+            self.begin_frame()
             return self.command(request)
 
         def command(self, frames):
@@ -261,9 +427,9 @@ def main(host, max_message):
                     last.append(node.animation)
             return first + last
 
-        def send_scene(self, websocket):
+        def send_scene(self, page):
             for data in self.scene_commands():
-                websocket.write_message(data, binary=True)
+                self.write(page, data)
 
         def static_html(self):
             with open(os.path.join(VIEWER_ROOT, "main.min.js")) as f:
@@ -292,6 +458,7 @@ def main(host, max_message):
         await done.wait()
         bridge.http_server.stop()
         bridge.zmq_socket.close(linger=0)
+        bridge.zap_socket.close(linger=0)
 
     asyncio.run(run())
 
@@ -319,7 +486,7 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 </html>
 """
 
-main(sys.argv[1], int(sys.argv[2]))
+main(sys.argv[1], *map(int, sys.argv[2:5]), float(sys.argv[5]))
 '''
 
 
@@ -327,8 +494,9 @@ class MeshcatServer:
     """meshcat's ZMQ/websocket bridge in a child process bound to a loopback ``host`` only.
 
     Both ports are chosen free by the child. ``web_url`` is the page to open; ``zmq_url``
-    and ``token`` the address and the key of its ZMQ socket, which answers only requests
-    that carry the key (as :class:`RobinViewer` sends them; meshcat's own
+    and ``token`` the address and the key of its ZMQ socket, which takes only peers that
+    log in with the key (ZMTP PLAIN, user ``robin_pin``, password ``token``) and of their
+    requests only those that carry it (as :class:`RobinViewer` sends them; meshcat's own
     ``meshcat.Visualizer`` is refused). Its web server answers only requests for a loopback
     host with its port (``127.0.0.1``, ``localhost``, ``[::1]``), others get 403. Use it as
     a context manager or call :meth:`close`; it is closed at interpreter exit in any case.
@@ -345,7 +513,14 @@ class MeshcatServer:
             raise ParameterError(f"host must be an IPv4 loopback address, got {host!r}")
         self.host = host
         self.process = subprocess.Popen(
-            [sys.executable, "-u", "-c", _SERVER_SOURCE, host, str(MAX_MESSAGE)],
+            [
+                sys.executable,
+                "-u",
+                "-c",
+                _SERVER_SOURCE,
+                host,
+                *map(str, (MAX_MESSAGE, MAX_PAGES, PAGE_LAG, PAGE_STALE)),
+            ],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
@@ -427,6 +602,11 @@ class MeshcatServer:
 
 
 _CONTEXT = zmq.Context()
+#: How much later than its own deadline [s] a frame in flight makes the view count as gone
+#: even if the sender thread has not said so (a backstop: the thread should say so first).
+GRACE = 0.5
+#: The longest the sender thread waits [s] before it looks at the clock again.
+_POLL = 0.05
 
 
 class _Channel:
@@ -440,6 +620,10 @@ class _Channel:
     frames are dropped, never the state they set). An answer that does not come within
     ``timeout`` s, or a ZMQ error, ends the live view: :attr:`error` holds why (the socket
     is closed with LINGER 0 and opened again, a REQ socket being stuck after a timeout).
+    Every wait has a deadline on the monotonic clock (an interrupted system call does not
+    restart it), and :meth:`check`, run by the viewer at each frame, ends the view itself
+    when the frame in flight or the pending one is :data:`GRACE` s past its deadline, or
+    the thread is gone, whatever holds the thread up.
     :meth:`flush` sends the recorded and pending commands and waits for the answer (at most
     ``SLOW_FACTOR * timeout``); :meth:`request` asks the server for something."""
 
@@ -457,6 +641,9 @@ class _Channel:
         self._wake = threading.Condition()
         self._io = threading.Lock()  # held by whoever uses the socket
         self._closing = False
+        # (deadline, timeout) by which the server must have answered, or None when nothing
+        # is in flight nor pending (changed under self._wake)
+        self._due: tuple[float, float] | None = None
         self._socket = self._connect()
         self._thread = threading.Thread(target=self._run, name="robin_pin viewer", daemon=True)
         self._thread.start()
@@ -479,6 +666,17 @@ class _Channel:
             self._wake.notify_all()
         self._thread.join(timeout=0.2)
 
+    def check(self) -> ViewerError | None:
+        """:attr:`error`, after ending the view if its sender is held up past its deadline
+        (by :data:`GRACE` s) or gone."""
+        if self.error is None and not self._closing:
+            due = self._due
+            if due is not None and time.monotonic() > due[0] + GRACE:
+                self._fail(f"the MeshCat server did not answer within {due[1]:g} s")
+            elif not self._thread.is_alive():
+                self._fail("the MeshCat link's sender thread ended")
+        return self.error
+
     # -- sending
     def submit(self) -> None:
         """Hand the recorded commands to the sender thread, without waiting."""
@@ -489,6 +687,8 @@ class _Channel:
             if self._pending:
                 self.frames_dropped += 1
             _merge(self._pending, frame)
+            if self._due is None:
+                self._due = (time.monotonic() + self.timeout, self.timeout)
             self._wake.notify_all()
 
     def flush(self) -> None:
@@ -525,15 +725,21 @@ class _Channel:
                 with self._wake:
                     frame, self._pending = self._pending, {}
                 if frame and self.error is None:
-                    with contextlib.suppress(ViewerError):  # kept in self.error
+                    try:
                         self._exchange(_batch(frame), self.timeout)
                         self.frames_sent += 1
+                    except ViewerError:
+                        pass  # kept in self.error
+                    except Exception as error:  # whatever it is, the view is gone
+                        self._fail(f"the MeshCat link failed: {type(error).__name__}: {error}")
         with self._io:
             self._socket.close(linger=0)
 
     def _connect(self) -> zmq.Socket:
         socket = _CONTEXT.socket(zmq.REQ)
         socket.setsockopt(zmq.LINGER, 0)
+        socket.setsockopt(zmq.PLAIN_USERNAME, b"robin_pin")  # the server's login
+        socket.setsockopt(zmq.PLAIN_PASSWORD, self._token)
         socket.connect(self.zmq_url)
         return socket
 
@@ -543,15 +749,17 @@ class _Channel:
         return self.error
 
     def _exchange(self, parts: Sequence[bytes], timeout: float) -> bytes:
-        """One request and its answer, within ``timeout`` s each way (the caller holds the
+        """One request and its answer, within ``timeout`` s in all (the caller holds the
         socket). An answer other than ``ok`` to a scene command is an error."""
-        milliseconds = max(int(timeout * 1000), 1)
+        deadline = time.monotonic() + timeout
+        with self._wake:
+            self._due = (deadline, timeout)
         socket = self._socket
         try:
-            socket.setsockopt(zmq.SNDTIMEO, milliseconds)
-            socket.setsockopt(zmq.RCVTIMEO, milliseconds)
-            socket.send_multipart([self._token, *parts], copy=False)
-            answer = socket.recv()
+            _wait(socket, zmq.POLLOUT, deadline)
+            socket.send_multipart([self._token, *parts], flags=zmq.NOBLOCK, copy=False)
+            _wait(socket, zmq.POLLIN, deadline)
+            answer = socket.recv(zmq.NOBLOCK)
         except zmq.ZMQError as error:
             socket.close(linger=0)
             self._socket = self._connect()
@@ -560,9 +768,29 @@ class _Channel:
             else:
                 message = f"the MeshCat server stopped answering: {error}"
             raise self._fail(message) from None
+        finally:
+            with self._wake:  # a pending frame is due one timeout from now
+                self._due = None
+                if self._pending:
+                    self._due = (time.monotonic() + self.timeout, self.timeout)
         if answer.startswith(b"error") or (parts[0] == b"batch" and answer != b"ok"):
             raise self._fail(f"the MeshCat server refused {parts[0].decode()}: {answer[:200]!r}")
         return answer
+
+
+def _wait(socket: zmq.Socket, event: int, deadline: float) -> None:
+    """Wait until ``socket`` is ready for ``event`` (zmq.POLLIN, zmq.POLLOUT), raising
+    zmq.Again at ``deadline`` (monotonic). It waits on the socket's file descriptor with
+    ``select.poll``, which keeps its deadline when a signal interrupts it (pyzmq's own waits
+    start their timeout again), and looks at the socket's state at least every
+    :data:`_POLL` s (the descriptor only signals changes)."""
+    poller = select.poll()
+    poller.register(socket.getsockopt(zmq.FD), select.POLLIN)
+    while not socket.getsockopt(zmq.EVENTS) & event:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            raise zmq.Again()
+        poller.poll(math.ceil(1000 * min(remaining, _POLL)))
 
 
 def _merge(into: dict, frame: dict) -> None:
@@ -571,10 +799,15 @@ def _merge(into: dict, frame: dict) -> None:
         into[key] = data
 
 
-def _batch(frame: dict) -> list[bytes]:
-    parts = [b"batch"]
+def _batch(frame: dict) -> list[bytes | memoryview]:
+    """The request of a frame: b"batch", then (command, path, data) triples, data longer
+    than :data:`CHUNK` continued in triples (b"+", b"", the next chunk)."""
+    parts: list[bytes | memoryview] = [b"batch"]
     for data in frame.values():
-        parts += [data["type"].encode(), data["path"].encode(), umsgpack.packb(data)]
+        packed = memoryview(umsgpack.packb(data))
+        parts += [data["type"].encode(), data["path"].encode(), packed[:CHUNK]]
+        for start in range(CHUNK, len(packed), CHUNK):
+            parts += [b"+", b"", packed[start : start + CHUNK]]
     return parts
 
 
@@ -979,7 +1212,7 @@ class RobinViewer:
             channel.error = ViewerError(
                 f"the MeshCat server (pid {self.server.pid}) ended with exit code {code}"
             )
-        return channel.error
+        return channel.check()
 
     @property
     def frames_sent(self) -> int:
@@ -1096,7 +1329,7 @@ class RobinViewer:
         configuration, and :meth:`static_html` then holds the animation. Returns the number
         of frames.
         """
-        dt = real("dt", dt, within=PERIOD)
+        dt = real("dt", dt, within=FRAME_STEP)
         if not isinstance(play, bool | np.bool_):
             raise ParameterError(f"play must be True or False, got {play!r}")
         repetitions = _integer("repetitions", repetitions, REPETITIONS)

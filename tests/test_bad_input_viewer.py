@@ -15,11 +15,15 @@ import http.client
 import io
 import math
 import os
+import random
 import re
 import signal
 import socket
+import struct
+import subprocess
 import sys
 import termios
+import threading
 import time
 from pathlib import Path
 
@@ -31,6 +35,7 @@ import zmq
 
 import robin_pin
 from robin_pin import keyboard as kb
+from robin_pin import viewer as viewer_module
 from robin_pin.viewer import MeshcatServer, RobinViewer, ViewerError
 
 R = robin_pin.default_parameters()["pipe_radius"]
@@ -407,6 +412,371 @@ def test_jog_demo_stops_with_one_line_when_its_server_is_killed():
     assert "keyboard JOG stopped" in lines[0] and "exit code -9" in lines[0]
     assert "\x1b[?25h" in text  # the terminal restored
     assert "Traceback" not in text
+
+
+# --------------------------------------------------------------------------- pages
+
+
+def _open_page(port: int, receive_buffer: int | None = None) -> socket.socket:
+    """A raw websocket to the server (a page that reads only what the test reads)."""
+    page = socket.socket()
+    if receive_buffer is not None:
+        page.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, receive_buffer)
+    page.connect(("127.0.0.1", port))
+    lines = ["GET / HTTP/1.1", f"Host: 127.0.0.1:{port}"]
+    lines += [f"{key}: {value}" for key, value in WEBSOCKET.items()]
+    page.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
+    return page
+
+
+def _reset(page: socket.socket) -> None:
+    """Close with a TCP reset and no websocket close frame (a crashed tab, a dropped ssh
+    tunnel: the kernel resets a connection closed with unread data)."""
+    page.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+    page.close()
+
+
+def _read_for(page: socket.socket, seconds: float) -> bytes:
+    """What the page receives in ``seconds`` (b"" at the end if the server closed it)."""
+    data = b""
+    end = time.monotonic() + seconds
+    page.settimeout(0.02)
+    while time.monotonic() < end:
+        try:
+            chunk = page.recv(1 << 20)
+        except TimeoutError:
+            continue
+        except OSError:
+            break
+        if not chunk:
+            break
+        data += chunk
+    return data
+
+
+def _until_closed(page: socket.socket, timeout: float) -> bytes | None:
+    """What the server sent ``page`` (its first 64 kB) if it closes it within ``timeout``
+    s, else None."""
+    data = b""
+    end = time.monotonic() + timeout
+    page.settimeout(0.05)
+    while time.monotonic() < end:
+        try:
+            chunk = page.recv(1 << 20)
+        except TimeoutError:
+            continue
+        except OSError:
+            return data
+        if not chunk:
+            return data
+        data = (data + chunk)[: 1 << 16]
+    return None
+
+
+def _websocket_messages(stream: bytes) -> list[bytes]:
+    """The binary messages of a server's websocket stream (after its HTTP answer)."""
+    stream = stream[stream.index(b"\r\n\r\n") + 4 :]
+    messages, i = [], 0
+    while i + 2 <= len(stream):
+        length, i0 = stream[i + 1] & 0x7F, i + 2
+        if length == 126:
+            length, i0 = struct.unpack(">H", stream[i + 2 : i + 4])[0], i + 4
+        elif length == 127:
+            length, i0 = struct.unpack(">Q", stream[i + 2 : i + 10])[0], i + 10
+        if i0 + length > len(stream):
+            break
+        if stream[i] & 0x0F == 0x2:
+            messages.append(stream[i0 : i0 + length])
+        i = i0 + length
+    return messages
+
+
+def _rss_mb(pid: int) -> float:
+    status = Path(f"/proc/{pid}/status").read_text()
+    return int(status.split("VmRSS:")[1].split()[0]) / 1024.0
+
+
+class _Jog:
+    """display() 25 times a second in a thread, as the keyboard JOG does."""
+
+    def __init__(self, viewer: RobinViewer, robot) -> None:
+        self.viewer, self.robot = viewer, robot
+        self.times: list[float] = []
+        self.raised: Exception | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        k = 0
+        while not self._stop.is_set():
+            start = time.perf_counter()
+            try:
+                self.viewer.display(_moved(self.robot, k % 50))
+            except Exception as error:
+                self.raised = error
+                return
+            self.times.append(time.perf_counter() - start)
+            k += 1
+            time.sleep(0.04)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(10.0)
+
+
+def test_pages_that_vanish_without_a_close_frame_do_not_end_the_view(full_robot):
+    """A page whose connection ends without a websocket close frame (a crashed tab, a
+    dropped ssh tunnel) while frames are being sent: the server drops it and answers the
+    frame; the view goes on (the server's write error was taken for the view being gone)."""
+    with RobinViewer(full_robot, R, verbose=False) as viewer:
+        port = _web_port(viewer)
+        jog = _Jog(viewer, full_robot)
+        try:
+            for _ in range(10):
+                page = _open_page(port)
+                assert _read_for(page, 0.5).startswith(b"HTTP/1.1 101")
+                _reset(page)
+            # and twice a real client process that dies (tornado's websocket client)
+            source = (
+                "import asyncio, os, sys, time\n"
+                "from tornado.websocket import websocket_connect\n"
+                "async def main():\n"
+                "    ws = await websocket_connect(sys.argv[1])\n"
+                "    end = time.monotonic() + 0.5\n"
+                "    while time.monotonic() < end:\n"
+                "        try:\n"
+                "            await asyncio.wait_for(ws.read_message(), 0.05)\n"
+                "        except asyncio.TimeoutError:\n"
+                "            pass\n"
+                "    os._exit(0)\n"
+                "asyncio.run(main())\n"
+            )
+            for _ in range(2):
+                subprocess.run(
+                    [sys.executable, "-c", source, f"ws://127.0.0.1:{port}/"],
+                    check=True,
+                    timeout=60,
+                )
+            sent = viewer.frames_sent
+            assert _wait(lambda: viewer.frames_sent >= sent + 5, 10.0)
+        finally:
+            jog.stop()
+        assert jog.raised is None, jog.raised
+        assert viewer.error is None
+        assert max(jog.times) < NO_WAIT
+        viewer.display(full_robot.q0)  # still there, and a page opened now gets the scene
+        page = _open_page(port)
+        try:
+            assert len(_websocket_messages(_read_for(page, 1.0))) > 100
+        finally:
+            page.close()
+
+
+def test_pages_that_never_read_are_closed_and_the_view_goes_on(full_robot, monkeypatch):
+    """300 pages that never read: at most MAX_PAGES are served (the others get 503 and
+    are closed at once), those fall behind and are closed after PAGE_STALE s; the server's
+    memory stays bounded and it keeps answering the JOG (it wrote every frame to every page
+    before, a few frames a second); resetting all of them then does not end the view."""
+    monkeypatch.setattr(viewer_module, "PAGE_STALE", 2.0, raising=False)
+    with RobinViewer(full_robot, R, verbose=False) as viewer:
+        port, pid = _web_port(viewer), viewer.server.pid
+        rss_before = _rss_mb(pid)
+        jog = _Jog(viewer, full_robot)
+        pages = []
+        try:
+            pages = [_open_page(port, receive_buffer=4096) for _ in range(300)]
+            sent, start = viewer.frames_sent, time.monotonic()
+            time.sleep(4.0)
+            rate = (viewer.frames_sent - sent) / (time.monotonic() - start)
+            rss = _rss_mb(pid)
+            assert rate > 10.0, rate  # the JOG's 25 Hz frames are answered
+            time.sleep(3.0)  # the pages served fell behind (they read nothing): closed
+            deadline, answers = time.monotonic() + 30.0, []
+            for i, page in enumerate(pages):
+                answers.append(_until_closed(page, deadline - time.monotonic()))
+                assert answers[-1] is not None, f"page {i} still open"
+            served = sum(a.startswith(b"HTTP/1.1 101") for a in answers)
+            refused = sum(a.startswith(b"HTTP/1.1 503") for a in answers)
+            assert served <= viewer_module.MAX_PAGES and served + refused == 300
+            for page in pages:
+                _reset(page)
+            pages = []
+            sent = viewer.frames_sent
+            assert _wait(lambda: viewer.frames_sent >= sent + 5, 10.0)
+        finally:
+            jog.stop()
+            for page in pages:
+                page.close()
+        assert jog.raised is None, jog.raised
+        assert viewer.error is None
+        assert max(jog.times) < NO_WAIT
+        assert rss - rss_before < 200.0, (rss_before, rss)
+    print(f"300 stuck pages: {rate:.1f} frames/s, server RSS {rss_before:.0f} -> {rss:.0f} MB")
+
+
+def test_a_page_that_falls_behind_gets_the_whole_scene_when_it_reads_again(full_robot, monkeypatch):
+    """A page that stops reading misses frames (the server holds at most PAGE_LAG for it)
+    and, once it has read all it was sent, gets the whole scene again: it ends up with the
+    current state, and is not closed while it is behind for less than PAGE_STALE s."""
+    monkeypatch.setattr(viewer_module, "PAGE_STALE", 30.0, raising=False)
+    with RobinViewer(full_robot, R, verbose=False) as viewer:
+        page = _open_page(_web_port(viewer), receive_buffer=4096)
+        jog = _Jog(viewer, full_robot)
+        try:
+            time.sleep(3.0)  # reading nothing for ~75 frames: it falls behind
+            stream = _read_for(page, 3.0)
+        finally:
+            jog.stop()
+        stream += _read_for(page, 1.0)
+        page.close()
+        assert jog.raised is None and viewer.error is None
+        commands = [umsgpack.unpackb(m) for m in _websocket_messages(stream)]
+        keys = [(c["type"], c["path"]) for c in commands]
+        scene = ("set_object", "/meshcat/robin/pipe/main")  # static: sent with the scene only
+        assert keys.count(scene) >= 2, keys.count(scene)  # on opening, then again
+        first, last = keys.index(scene), len(keys) - 1 - keys[::-1].index(scene)
+        probe = ("set_transform", "/meshcat/robin/sheet/probe")
+        assert probe in keys[:first] or probe in keys[first:last]  # frames before...
+        assert probe in keys[last:]  # ...and after it caught up
+
+
+# --------------------------------------------------------------------------- big messages
+
+
+def test_peers_without_the_key_cannot_make_the_server_take_big_messages(full_robot):
+    """Big messages from local processes without the key: one-part (4 x 300 MB), many
+    parts under the size cap (2 x 20 x 15 MB), with a wrong password, and a raw ZMTP peer
+    announcing a 900 MB handshake command. None of it reaches the server (peers log in
+    while they connect, a part over MAX_MESSAGE disconnects its sender before it is read):
+    the JOG's frames are answered all along (they waited seconds for the copying before)."""
+    with RobinViewer(full_robot, R, verbose=False, timeout=0.5) as viewer:
+        context = zmq.Context.instance()
+        big = memoryview(bytes(300 << 20))
+        senders = []
+        for password in (None, b"0" * 64):
+            dealer = context.socket(zmq.DEALER)
+            dealer.setsockopt(zmq.LINGER, 0)
+            if password is not None:
+                dealer.setsockopt(zmq.PLAIN_USERNAME, b"robin_pin")
+                dealer.setsockopt(zmq.PLAIN_PASSWORD, password)
+            dealer.connect(viewer.server.zmq_url)
+            senders.append(dealer)
+        jog = _Jog(viewer, full_robot)
+        answers = []
+        try:
+            parts = [big[i << 20 : (i + 15) << 20] for i in range(0, 300, 15)]
+            messages = [(0, [big])] * 4 + [(0, parts)] * 2 + [(1, [big])]
+            for sender, data in messages:  # queued, if the link lets them (it is refused)
+                with contextlib.suppress(zmq.Again):
+                    senders[sender].send_multipart(
+                        [b"", b"0" * 64, b"batch", *data], flags=zmq.NOBLOCK, copy=False
+                    )
+            port = int(viewer.server.zmq_url.rsplit(":", 1)[1])
+            raw = socket.create_connection(("127.0.0.1", port))
+            raw.settimeout(5.0)
+            greeting = b"\xff" + bytes(8) + b"\x7f\x03\x00" + b"PLAIN".ljust(20, b"\0")
+            raw.sendall(greeting + bytes(32))
+            raw.sendall(b"\x06" + struct.pack(">Q", 900_000_000))  # a long command frame
+            taken, chunk = 0, bytes(1 << 20)
+            with contextlib.suppress(OSError):
+                while taken < 64 << 20:
+                    taken += raw.send(chunk)
+            raw.close()
+            end = time.monotonic() + 4.0
+            while time.monotonic() < end:
+                start = time.perf_counter()
+                viewer._channel.request(b"url")
+                answers.append(time.perf_counter() - start)
+                time.sleep(0.02)
+        finally:
+            jog.stop()
+            for dealer in senders:
+                dealer.close(linger=0)
+        assert taken < 64 << 20  # disconnected, not read (what it took: socket buffers)
+        assert jog.raised is None, jog.raised
+        assert viewer.error is None
+        assert max(answers) < 0.25, max(answers)
+    print(f"big foreign messages: worst answer {1e3 * max(answers):.1f} ms")
+
+
+def test_an_animation_longer_than_the_message_cap_is_sent_in_chunks(full_robot):
+    """The largest message the viewer sends, a long run's animation, goes in chunks under
+    the server's part cap (MAX_MESSAGE, which keeps out big foreign messages)."""
+    assert viewer_module.CHUNK < viewer_module.MAX_MESSAGE <= 16 << 20
+    steps = 1000  # ~6 MB of keyframes: 3 x MAX_MESSAGE
+    trajectory = [_moved(full_robot, k % 100) for k in range(steps)]
+    with RobinViewer(full_robot, R, verbose=False) as viewer:
+        assert viewer.animate(trajectory, 0.05) == steps
+        html = viewer.static_html()
+        assert len(html) > 3 * viewer_module.MAX_MESSAGE
+        viewer.display(full_robot.q0)
+        assert viewer.error is None
+
+
+# --------------------------------------------------------------------------- held-up sender
+
+
+def test_a_server_stopped_at_random_moments_is_reported_within_its_timeout(full_robot):
+    """SIGSTOP at random moments (seeded) of display() calls, the sender thread's waits
+    also interrupted by signals at random moments (a terminal's SIGWINCH to a program that
+    handles it, say: pyzmq starts its own timeouts again then): each time the view is gone
+    within timeout + 1 s of the stop (it stayed up for good before, the frame in flight
+    waited on with no deadline)."""
+    rng = random.Random(20261216)
+    timeout = 0.5
+    previous = signal.signal(signal.SIGUSR1, lambda *_: None)
+    reported = []
+    try:
+        with MeshcatServer() as server:
+            for trial in range(8):
+                viewer = RobinViewer(full_robot, R, server=server, verbose=False, timeout=timeout)
+                thread = viewer._channel._thread
+                stop_at = time.monotonic() + rng.uniform(0.0, 0.6)
+                stopped, k = None, 0
+                try:
+                    while True:
+                        now = time.monotonic()
+                        if stopped is None and now >= stop_at:
+                            os.kill(server.pid, signal.SIGSTOP)
+                            stopped = time.monotonic()
+                        if stopped is not None and now - stopped > timeout + 5.0:
+                            break
+                        try:
+                            viewer.display(_moved(full_robot, k))
+                        except ViewerError:
+                            break
+                        k += 1
+                        for _ in range(rng.randint(0, 4)):
+                            time.sleep(rng.uniform(0.0, 0.015))
+                            if thread.is_alive():
+                                signal.pthread_kill(thread.ident, signal.SIGUSR1)
+                    reported.append(time.monotonic() - stopped)
+                    assert viewer.error is not None, f"trial {trial}: not reported"
+                    assert "did not answer within 0.5 s" in str(viewer.error)
+                    assert reported[-1] < timeout + 1.0, (trial, reported)
+                finally:
+                    os.kill(server.pid, signal.SIGCONT)
+                    viewer.close()
+    finally:
+        signal.signal(signal.SIGUSR1, previous)
+    print(f"stopped server reported after {min(reported):.2f} .. {max(reported):.2f} s")
+
+
+def test_a_sender_thread_that_fails_ends_the_view(full_robot, monkeypatch):
+    """Whatever breaks in the sender thread (here: making the request) ends the view,
+    said in viewer.error, instead of killing the thread with the frames waited on."""
+    with RobinViewer(full_robot, R, verbose=False, timeout=0.5) as viewer:
+
+        def broken(frame):
+            raise MemoryError("no memory for the request")
+
+        monkeypatch.setattr(viewer_module, "_batch", broken)
+        viewer.display(_moved(full_robot, 1))
+        assert _wait(lambda: viewer.error is not None, 1.5)
+        assert "MemoryError" in str(viewer.error)
+        with pytest.raises(ViewerError, match="MemoryError"):
+            viewer.display(full_robot.q0)
 
 
 # --------------------------------------------------------------------------- Ctrl-\
