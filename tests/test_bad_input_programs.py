@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
+from short_scenario import SHORT_SCENARIO
 
 from robin_pin import output
 from robin_pin.checks import LENGTH
@@ -33,28 +34,8 @@ WELD = ROOT / "scripts" / "inspect_weld.py"
 CLEARANCE = ROOT / "scripts" / "clearance_report.py"
 ROOT_USER = hasattr(os, "geteuid") and os.geteuid() == 0
 
-#: A JOG scenario of 0.4 s (about 1.5 s for jog_demo.py with its plots, 1 s for
-#: clearance_report.py, after the imports).
-SCENARIO = """
-name = "short"
-[robot]
-variant = "full"
-pipe_radius = 0.203
-[controller]
-h_star = 0.08
-height_weights = 20.0
-obstacle_weights = 200.0
-[[obstacles]]
-l = -0.17
-z = 0.30
-radius = 0.05
-[[script]]
-duration = 0.2
-xdot = [0.025, 0.0, 0.0, 0.0]
-[[script]]
-duration = 0.2
-xdot = [0.0, 0.03, 0.0, 0.2]
-"""
+SCENARIO = SHORT_SCENARIO
+
 #: A weld scenario without welds: the probe at home is at l = 0, z = 0.45, heading
 #: -16.8 deg, so a 5 mm seam from there is inspected in about a second.
 WELD_SCENARIO = """

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pexpect
 import pytest
+from short_scenario import SHORT_SCENARIO
 
 import robin_pin
 from robin_pin.keyboard import (
@@ -33,27 +34,6 @@ from robin_pin.runs import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "jog_demo.py"
-
-SHORT_SCENARIO = """
-name = "short"
-[robot]
-variant = "full"
-pipe_radius = 0.203
-[controller]
-h_star = 0.08
-height_weights = 20.0
-obstacle_weights = 200.0
-[[obstacles]]
-l = -0.17
-z = 0.30
-radius = 0.05
-[[script]]
-duration = 0.2
-xdot = [0.025, 0.0, 0.0, 0.0]
-[[script]]
-duration = 0.2
-xdot = [0.0, 0.03, 0.0, 0.2]
-"""
 
 
 @pytest.fixture(scope="module")
