@@ -256,6 +256,15 @@ def _commit(temporary: str, path: Path) -> None:
             os.close(folder)
 
 
+def _discard(temporary: str, path: Path, error: BaseException) -> NoReturn:
+    """Remove the temporary file of a failed atomic write and raise ``error`` again (an
+    OSError as an :class:`OutputError` naming ``path``; a KeyboardInterrupt as it is)."""
+    _remove(temporary)
+    if isinstance(error, OSError) and not isinstance(error, OutputError):
+        raise OutputError(f"cannot write {path}: {_reason(error)}") from None
+    raise error
+
+
 @contextlib.contextmanager
 def atomic_open(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator[IO]:
     """Open a temporary file beside ``path`` for writing; on success it is flushed, synced
@@ -285,14 +294,8 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator[
             stream.flush()
             os.fsync(stream.fileno())
         _commit(temporary, path)
-    except OSError as error:
-        _remove(temporary)
-        if isinstance(error, OutputError):
-            raise
-        raise OutputError(f"cannot write {path}: {_reason(error)}") from None
-    except BaseException:  # a KeyboardInterrupt included
-        _remove(temporary)
-        raise
+    except BaseException as error:
+        _discard(temporary, path, error)
 
 
 @contextlib.contextmanager
@@ -317,14 +320,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         finally:
             os.close(handle)
         _commit(temporary, path)
-    except OSError as error:
-        _remove(temporary)
-        if isinstance(error, OutputError):
-            raise
-        raise OutputError(f"cannot write {path}: {_reason(error)}") from None
-    except BaseException:  # a KeyboardInterrupt included
-        _remove(temporary)
-        raise
+    except BaseException as error:
+        _discard(temporary, path, error)
 
 
 def write_atomic(path: str | os.PathLike, content: str | bytes) -> Path:
