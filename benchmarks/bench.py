@@ -1,4 +1,4 @@
-"""Benchmarks of the JOG step, its parts, two baselines and its scaling (issue 5).
+"""Benchmarks of the JOG step, its parts, three baselines and its scaling (issue 5).
 
 Usage::
 
@@ -31,6 +31,12 @@ Cases (``--list``):
   ``other`` = step - the sum (argument checks, JogStep): an upper bound, since a part timed
   alone runs on warm caches, faster than inside the step;
 - ``baseline.matlab``: the report's method in plain numpy (``matlab_style.py``);
+- ``baseline.cpp``: the same seed step compiled, ``seed_step/seed_step.cpp`` (C++: Pinocchio's
+  kinematics, Eigen for the rest; no 3D layer, damping or limits), called from Python once per
+  input as the step is; built on first use into a cache folder (``seed_step/build.py``) when
+  the bench extra's nanobind, cmeel-eigen, cmake and ninja are installed;
+- ``baseline.cpp.inner``: the same C++ step timed in C++ (``SeedStep.time_steps``: batches of
+  ~1 ms over the same inputs, steady_clock; no Python call in the time);
 - ``baseline.pink``: ``configuration.update`` + ``FrameTask.set_target`` + one
   ``pink.solve_ik`` (FrameTask on ``ee`` + PostureTask, model limits) on the same robot,
   when pink and a QP solver are importable (``pip install -e ".[bench]"``);
@@ -61,6 +67,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_JSON = HERE / "results.json"
+SEED_STEP = HERE / "seed_step"
 OBSTACLE_COUNTS = (0, 2, 8, 32, 128)
 CELLS = (3, 6, 9, 18)
 OPENBLAS_VARIABLES = ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
@@ -85,6 +92,8 @@ def case_names() -> list[str]:
         "step.no3d",
         *(f"part.{p}" for p in PARTS),
         "baseline.matlab",
+        "baseline.cpp",
+        "baseline.cpp.inner",
         "baseline.pink",
         *(f"obstacles.{n}" for n in OBSTACLE_COUNTS),
         *(f"dof.{7 + 2 * c}" for c in CELLS),
@@ -116,6 +125,11 @@ def measure(fn, count: int, budget: float, quick: bool) -> dict:
             fn(i % count)
             i += 1
         samples.append((clock() - t0) / batch / 1e3)
+    return sample_statistics(samples, batch, i, count)
+
+
+def sample_statistics(samples: list[float], batch: int, calls: int, count: int) -> dict:
+    """The table's statistics of per-batch mean times ``samples`` [us]."""
     quartiles = statistics.quantiles(samples, n=4, method="inclusive")
     deciles = statistics.quantiles(samples, n=10, method="inclusive")
     return {
@@ -127,7 +141,7 @@ def measure(fn, count: int, budget: float, quick: bool) -> dict:
         "p90_us": deciles[8],
         "samples": len(samples),
         "batch": batch,
-        "calls": i,
+        "calls": calls,
         "inputs": count,
     }
 
@@ -362,6 +376,61 @@ def matlab_case(scenario, controller, inputs, budget, quick, info):
     return measure(fn, len(inputs), budget, quick)
 
 
+def seed_step_builder():
+    """benchmarks/seed_step/build.py as a module (builds and imports the C++ seed step)."""
+    import importlib.util
+
+    if "seed_step_build" in sys.modules:
+        return sys.modules["seed_step_build"]
+    spec = importlib.util.spec_from_file_location("seed_step_build", SEED_STEP / "build.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["seed_step_build"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def cpp_case(name, scenario, robot, controller, inputs, budget, quick, info):
+    """The C++ seed step: called from Python per input (``baseline.cpp``), or timed in C++
+    (``baseline.cpp.inner``) on the same inputs, in batches of ~1 ms as ``measure``."""
+    import numpy as np
+
+    builder = seed_step_builder()
+    missing = builder.missing_requirements()
+    if missing:
+        return {"skipped": f"{', '.join(missing)} missing; pip install -e '.[bench]'"}
+    options = scenario.controller_options
+    keys = ("h_star", "height_weights", "obstacle_weights", "margin", "null_space_gain")
+    chosen = {k: options[k] for k in keys if k in options}
+    stick = builder.make(robot, scenario.pipe_radius, scenario.obstacles, **chosen)
+    info["nq"] = stick.nq
+    info["obstacles"] = len(scenario.obstacles)
+    info["active_pairs"] = active_pairs(controller, inputs)  # the step's objective, same inputs
+    info["points"] = len(stick.frames) - 1
+    dt = scenario.dt
+    report = [(q, xdot[:4].copy()) for q, xdot in inputs]  # the report's l, z, h, alpha
+    if name == "baseline.cpp":
+        info["seam"] = "seed_step.SeedStep.step (C++ seed step: Pinocchio, Eigen) from Python"
+        step = stick.step
+
+        def fn(i):
+            q, xdot = report[i]
+            step(q, xdot, dt)
+
+        return measure(fn, len(inputs), budget, quick)
+    info["seam"] = "SeedStep.time_steps: the same C++ step timed in C++ (no Python call)"
+    qs = np.array([q for q, _ in report])
+    xdots = np.array([x for _, x in report])
+    count = len(report)
+    per_call = min(stick.time_steps(qs, xdots, dt, 5, count))
+    batch = max(1, round(1e-3 / per_call))
+    warm = max(1, round(min(0.2 * budget, 0.3) / (batch * per_call)))
+    stick.time_steps(qs, xdots, dt, warm, batch)
+    min_samples = 10 if quick else 30
+    repeats = min(20000, max(min_samples, round(budget / (batch * per_call))))
+    samples = [s * 1e6 for s in stick.time_steps(qs, xdots, dt, repeats, batch)]
+    return sample_statistics(samples, batch, repeats * batch, count)
+
+
 def pink_case(robot, inputs, dt, budget, quick, info):
     try:
         import pink
@@ -479,6 +548,8 @@ def worker(name: str, budget: float, quick: bool) -> dict:
         stats = part_case(name[5:], make, inputs, dt, budget, quick, info)
     elif name == "baseline.matlab":
         stats = matlab_case(scenario, controller, inputs, budget, quick, info)
+    elif name.startswith("baseline.cpp"):
+        stats = cpp_case(name, scenario, robot, controller, inputs, budget, quick, info)
     elif name == "baseline.pink":
         stats = pink_case(robot, inputs, dt, budget, quick, info)
     else:
@@ -494,8 +565,8 @@ def select(only: str | None) -> list[str]:
     if not only:
         return names
     wanted = [w.strip() for w in only.split(",") if w.strip()]
-    chosen = [n for n in names if any(n == w or n.split(".")[0] == w for w in wanted)]
-    unknown = [w for w in wanted if not any(n == w or n.split(".")[0] == w for n in names)]
+    chosen = [n for n in names if any(n == w or n.startswith(f"{w}.") for w in wanted)]
+    unknown = [w for w in wanted if not any(n == w or n.startswith(f"{w}.") for n in names)]
     if unknown:
         raise SystemExit(f"unknown case(s) {', '.join(unknown)}; --list shows them")
     return chosen
@@ -533,10 +604,13 @@ def summarize(results: dict) -> dict:
         parts.append(0.0 if "skipped" in r or not r.get("in_step", True) else r.get("median_us"))
     if step is not None and all(p is not None for p in parts):
         summary["other_us"] = step - sum(parts)
-    for base in ("matlab", "pink"):
+    for base in ("matlab", "cpp", "cpp.inner", "pink"):
         b = _median(results, f"baseline.{base}")
         if step is not None and b is not None:
-            summary[f"step_over_{base}"] = step / b
+            summary[f"step_over_{base.replace('.', '_')}"] = step / b
+    pink = _median(results, "baseline.pink")
+    if step is not None and pink is not None:
+        summary["pink_over_step"] = pink / step
     plain = _median(results, "step.no3d")
     if step is not None and plain is not None:
         summary["step_over_no3d"] = step / plain
@@ -564,10 +638,11 @@ def _fmt(value: float | None, digits: int = 1) -> str:
 def table(results: dict, summary: dict) -> str:
     step = _median(results, "step")
     refs = {"step": step, "matlab": _median(results, "baseline.matlab")}
+    refs["cpp"] = _median(results, "baseline.cpp")
     refs["pink"] = _median(results, "baseline.pink")
     head = (
         f"{'case':<22}{'median us':>10}{'IQR us':>16}{'p10-p90 us':>18}{'min':>8}"
-        f"{'/step':>8}{'/matlab':>9}{'/pink':>8}  notes"
+        f"{'/step':>8}{'/matlab':>9}{'/cpp':>8}{'/pink':>8}  notes"
     )
     lines = [head, "-" * len(head)]
     rows = list(results.items())
@@ -609,7 +684,7 @@ def table(results: dict, summary: dict) -> str:
             notes.append("not in the sum")
         lines.append(
             f"{name:<22}{_fmt(m):>10}{iqr:>16}{p1090:>18}{low:>8}"
-            f"{ratios[0]:>8}{ratios[1]:>9}{ratios[2]:>8}  {'; '.join(notes)}"
+            f"{ratios[0]:>8}{ratios[1]:>9}{ratios[2]:>8}{ratios[3]:>8}  {'; '.join(notes)}"
         )
     lines.append("")
     if "step_over_no3d" in summary:
@@ -619,8 +694,20 @@ def table(results: dict, summary: dict) -> str:
         )
     if "step_over_matlab" in summary:
         lines.append(f"step is {1 / summary['step_over_matlab']:.1f}x faster than matlab-style")
+    if "step_over_cpp" in summary:
+        inner = summary.get("step_over_cpp_inner")
+        lines.append(
+            f"step / baseline.cpp (the C++ seed step, no 3D layer, called from Python) = "
+            f"{summary['step_over_cpp']:.2f} (issue 13's target: at most 2)"
+            + (f"; / baseline.cpp.inner (timed in C++) = {inner:.2f}" if inner else "")
+        )
     if "step_over_pink" in summary:
         lines.append(f"step costs {summary['step_over_pink']:.2f} of one pink step")
+    if "pink_over_step" in summary:
+        lines.append(
+            f"baseline.pink / step = {summary['pink_over_step']:.1f} "
+            "(issue 13's target: at least 12)"
+        )
     for stat in ("median", "min"):
         if f"us_per_obstacle_0_to_128_{stat}" in summary:
             lines.append(
@@ -655,6 +742,27 @@ def profile(quick: bool) -> None:
     print(f"cProfile of {n} JogController.step calls (seed, 13 DoF); times include overhead")
     stats = pstats.Stats(profiler).strip_dirs().sort_stats("tottime")
     stats.print_stats(35)
+
+
+def build_seed_step(names: list[str]) -> dict:
+    """Build the C++ seed step here, before its cases run (once, not inside their timeouts);
+    {case: result} for the cases that cannot run (empty when it built or is not wanted)."""
+    cases = [n for n in names if n.startswith("baseline.cpp")]
+    if not cases:
+        return {}
+    builder = seed_step_builder()
+    if builder.missing_requirements():
+        return {}  # the cases say what is missing
+    print(f"  seed_step (C++) in {builder.build_dir()} ...", end="", flush=True, file=sys.stderr)
+    start = time.perf_counter()
+    try:
+        builder.build()
+    except builder.BuildError as error:
+        print(" failed", file=sys.stderr)
+        message = " | ".join(str(error).strip().splitlines()[-3:])
+        return {case: {"error": f"seed_step build: {message}"} for case in cases}
+    print(f" ready ({time.perf_counter() - start:.1f} s)", file=sys.stderr)
+    return {}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -700,9 +808,13 @@ def main(argv: list[str] | None = None) -> int:
             "CPUs, so the medians are inflated and the spreads wide"
         )
     results: dict = {}
+    prebuilt = build_seed_step(names)
     for name in names:
         print(f"  {name} ...", end="", flush=True, file=sys.stderr)
-        results[name] = run_case(name, budget, args.quick, env)
+        if name in prebuilt:  # the C++ seed step did not build: its cases report why
+            results[name] = prebuilt[name]
+        else:
+            results[name] = run_case(name, budget, args.quick, env)
         r = results[name]
         shown = f"{r['median_us']:.1f} us" if "median_us" in r else r.get("skipped", "error")
         print(f" {shown}", file=sys.stderr)

@@ -1,6 +1,5 @@
 """robin_pin: the ROBIN pipe-inspection robot on Pinocchio, with its developed-view JOG."""
 
-from robin_pin.description import PARAMETERS, VARIANTS, default_parameters, load, urdf_string
 from robin_pin.developed_view import COORDINATES, REPORT_COORDINATES, developed_view
 from robin_pin.exceptions import (
     ConfigurationError,
@@ -12,6 +11,7 @@ from robin_pin.exceptions import (
     SingularityError,
 )
 from robin_pin.jog import JogController, JogStep, alternative_controller, conventional_controller
+from robin_pin.model import PARAMETERS, VARIANTS, default_parameters, load, urdf_string
 from robin_pin.objective import CircularObstacle, InletObstacle, Objective
 from robin_pin.safety import SafetySettings
 from robin_pin.safety_report import GroupClearance, SafetyReport

@@ -30,8 +30,8 @@ import numpy as np
 import pinocchio as pin
 
 from robin_pin.checks import LENGTH, POSITION, real
+from robin_pin.core import core
 from robin_pin.exceptions import ConfigurationError, ParameterError, SingularityError
-from robin_pin.kernel_cache import kernel
 from robin_pin.kinematics import cross
 
 #: Index of each developed-view coordinate in F = [l, z, h, alpha, tilt].
@@ -218,61 +218,13 @@ def frame_terms(
 ON_AXIS, RADIAL_AXIS = 1, 2
 
 
-@kernel
-def frame_kernel(x, y, oz, zx, zy, s, radius, heading, tilt, rows, f, m):  # pragma: no cover
-    """Compiled core of :func:`frame_terms` for origin (x, y, oz) and z axis (zx, zy, s):
-    writes F = (l, z, h, alpha, tilt) into ``f`` (5,) and, with ``rows``, M into ``m``
-    (5, 6): l, z, h always, alpha (row 3) only with ``heading``, tilt (row 4) only with
-    ``tilt`` (the entries that are zero or not asked for are not written: pass zeros).
-    Returns the status: 0, :data:`ON_AXIS`, or :data:`RADIAL_AXIS` (only with ``heading``:
-    the tilt is written before that check, so a tilt alone never fails on a radial axis)."""
-    rho2 = x * x + y * y
-    rho = math.sqrt(rho2)
-    if rho < SINGULAR_TOLERANCE:
-        return ON_AXIS
-    f[0], f[1], f[2] = radius * math.atan2(y, x), oz, rho - radius
-    if rows:
-        m[0, 0], m[0, 1] = -radius * y / rho2, radius * x / rho2
-        m[1, 2] = 1.0
-        m[2, 0], m[2, 1] = x / rho, y / rho
-    if not (heading or tilt):
-        return 0
-    c = (-y * zx + x * zy) / rho
-    norm2 = s * s + c * c  # p^2: the squared tangential part of the axis
-    if tilt:
-        r = (x * zx + y * zy) / rho  # the radial part
-        p = math.sqrt(norm2)
-        f[4] = math.atan2(r, p)
-        if rows:
-            # d tilt = (p dr - r dp) / (r^2 + p^2), dp = (c dc + s ds) / p; with (u, w) =
-            # (c, s) / p (0 for a radial axis, where tilt = +-pi/2 is an extremum):
-            # d tilt / dO = u (-y, x, 0) / rho^2,
-            # d tilt / dz = ((p x + r u y) / rho, (p y - r u x) / rho, -r w) / (r^2 + p^2)
-            u = w = 0.0
-            if norm2 >= SINGULAR_TOLERANCE**2:
-                u, w = c / p, s / p
-            n2 = r * r + norm2
-            m[4, 0], m[4, 1] = -u * y / rho2, u * x / rho2
-            v0 = (p * x + r * u * y) / (rho * n2)
-            v1 = (p * y - r * u * x) / (rho * n2)
-            v2 = -r * w / n2
-            m[4, 3] = zy * v2 - s * v1  # (z x v): the row acting on omega
-            m[4, 4] = s * v0 - zx * v2
-            m[4, 5] = zx * v1 - zy * v0
-    if not heading:
-        return 0
-    if norm2 < SINGULAR_TOLERANCE**2:
-        return RADIAL_AXIS
-    f[3] = math.atan2(s, c)
-    if rows:
-        k = -s / norm2
-        along = (x * zx + y * zy) / (rho2 * rho)
-        v0, v1, v2 = -k * y / rho, k * x / rho, c / norm2  # d alpha / d z
-        m[3, 0], m[3, 1] = k * y * along, -k * x * along
-        m[3, 3] = zy * v2 - s * v1  # (z x v): the row acting on omega
-        m[3, 4] = s * v0 - zx * v2
-        m[3, 5] = zx * v1 - zy * v0
-    return 0
+#: Compiled core of :func:`frame_terms` for origin (x, y, oz) and z axis (zx, zy, s): writes F =
+#: (l, z, h, alpha, tilt) into ``f`` (5,) and, with ``rows``, M into ``m`` (5, 6): l, z, h always,
+#: alpha (row 3) only with ``heading``, tilt (row 4) only with ``tilt`` (the entries that are zero
+#: or not asked for are not written: pass zeros). Returns the status: 0, :data:`ON_AXIS`, or
+#: :data:`RADIAL_AXIS` (only with ``heading``: the tilt is written before that check, so a tilt
+#: alone never fails on a radial axis). (compiled: src/robin_core)
+frame_kernel = core.frame_kernel
 
 
 def developed_view(

@@ -12,14 +12,15 @@ joint velocity limits, the null-space part scaled down first and the task part (
 kept) only when it alone is too fast. Newton corrections at the next configuration make the
 task move as commanded to third order in the step.
 
-How a step runs (issue 5): one Pinocchio pass (``computeJointJacobians`` +
+How a step runs (issue 5, issue 13): one Pinocchio pass (``computeJointJacobians`` +
 ``updateFramePlacements``), then, for stacks of :class:`DevelopedViewTask` (the default and
-the conventional controller), one compiled kernel (:func:`_developed_view_step`) that reads
-``data.J`` and ``data.oMf`` in place and does the rest: input checks, developed view and its
-Jacobian, objective gradient, damped solve with the limits (:mod:`robin_pin.solver`); each
-Newton correction is a forward-kinematics pass and another kernel. Other tasks (e.g.
-:class:`MovingFrameTask`) take the Python path (``task.evaluate`` ...) into the same solver.
-Both paths give the same steps (to 1e-12 for the 13-DoF JOG: ``tests/test_compiled.py``).
+the conventional controller), one call of the compiled core (:mod:`robin_pin.core`, C++:
+``src/robin_core/jog.cpp``) that reads ``data.J`` and ``data.oMf`` in place and does the
+rest: input checks, developed view and its Jacobian, objective gradient, damped solve with
+the limits; each Newton correction is a forward-kinematics pass and another call. Other
+tasks (e.g. :class:`MovingFrameTask`) take the Python path (``task.evaluate`` ...) into the
+same compiled solver. Both paths give the same steps (to 1e-12 for the 13-DoF JOG:
+``tests/test_compiled.py``).
 """
 
 from __future__ import annotations
@@ -44,14 +45,13 @@ from robin_pin.checks import (
     Range,
     real,
 )
+from robin_pin.core import core
 from robin_pin.developed_view import (
     COORDINATES,
-    SINGULAR_TOLERANCE,
     check_radius,
     point_coordinates,
 )
 from robin_pin.exceptions import ConfigurationError, ParameterError
-from robin_pin.kernel_cache import kernel
 from robin_pin.kinematics import (
     LWA,
     as_vector,
@@ -61,7 +61,8 @@ from robin_pin.kinematics import (
     placement_table,
     support_mask,
 )
-from robin_pin.objective import CircularObstacle, Objective, ObjectiveTerms, objective_kernel
+from robin_pin.model import EXTREMAL_FRAMES, extremal_frames, loaded_pipe_radius
+from robin_pin.objective import CircularObstacle, Objective, ObjectiveTerms
 from robin_pin.safety import SafetyLayer, SafetySettings
 from robin_pin.safety_report import SafetyReport
 from robin_pin.scene import Box, Cylinder
@@ -71,8 +72,6 @@ from robin_pin.tasks import (
     MovingFrameTask,
     Task,
     developed_view_arrays,
-    developed_view_error,
-    developed_view_stack,
 )
 
 #: |tilt| [rad] beyond which the task frame's heading alpha is flagged as ill-defined (its
@@ -81,8 +80,6 @@ TILT_SINGULAR = math.radians(80.0)
 #: Joint weight of the rail (joint_1 of a robot with the rail ring dh_0) in the weighted
 #: least-norm inverse (the other joints weigh 1): the rail does the circumferential work.
 RAIL_WEIGHT = 1e-3
-#: Extremal points of the 13-DoF robot (eq. 22): origins of these D-H frames.
-EXTREMAL_FRAMES: tuple[str, ...] = ("dh_4", "dh_6", "dh_8", "dh_10", "dh_13")
 #: Share of the velocity limits the solver plans with; the rest is room for the corrector.
 VELOCITY_HEADROOM = 0.999
 #: Most Newton corrections of one step (see JogController._correct).
@@ -110,15 +107,6 @@ def _joint_metric(model: pin.Model, joint_weights: Sequence[float] | None) -> np
     if weights.shape != (model.nv,):
         raise ParameterError(f"joint_weights must have {model.nv} values, got {weights.size}")
     return 1.0 / weights
-
-
-def extremal_frames(nq: int) -> tuple[str, ...]:
-    """Extremal points of a full ROBIN with ``nq = 7 + 2 cells`` joints: the ends of L2, L3,
-    L4 and of every snake cell but the last, and dh_n (eq. 22 for ``nq = 13``)."""
-    cells = (nq - 7) // 2
-    if nq < 9 or nq != 7 + 2 * cells:
-        raise ParameterError(f"no ROBIN extremal points for nq = {nq}; pass points=(...)")
-    return ("dh_4", "dh_6", *(f"dh_{8 + 2 * k}" for k in range(cells - 1)), f"dh_{nq}")
 
 
 @dataclass(frozen=True)
@@ -308,7 +296,7 @@ class JogController:
         model = robot.model if isinstance(robot, pin.RobotWrapper) else robot
         if not isinstance(model, pin.Model):
             raise ParameterError(f"robot must be a pin.RobotWrapper or pin.Model, got {robot!r}")
-        built_for = getattr(robot, "pipe_radius", None)  # robin_pin.load records it
+        built_for = loaded_pipe_radius(robot)  # robin_pin.load records it
         # the controller works on its own copy: later changes to the caller's model (frames,
         # limits) do not reach it
         model = pin.Model(model)
@@ -1059,154 +1047,14 @@ _OVERFLOW, _POINT_ON_AXIS, _BAD_INPUT, _CLIPPED = 3, 4, 5, 6
 #: last row: the inverse joint weights of the weighted least-norm inverse (``metric``).
 _LOWER, _UPPER, _VMAX, _VLIMIT, _MIDDLE, _HALF_RANGE2, _JUMP, _METRIC = range(8)
 
-
-@kernel
-def _continues(q, last, jump, dt):  # pragma: no cover - compiled
-    """``q`` is within ``jump`` dt (n,) of ``last`` in every joint."""
-    for i in range(q.size):  # noqa: SIM110 - numba compiles the loop, not all(generator)
-        if abs(q[i] - last[i]) > jump[i] * dt:
-            return False
-    return True
-
-
-@kernel
-def _check_inputs(q, xdot, tolerance, last, joints, dt):  # pragma: no cover - compiled
-    """Status (0, or _BAD_INPUT when q or xdot is not finite or q is farther than
-    ``tolerance`` outside its limits), ``q`` clipped to the limits, and whether this is a
-    new start (no ``last`` configuration, or a joint farther than the jump dt from it);
-    ``joints``: JogController._joints."""
-    status = 0
-    for v in xdot:
-        if not math.isfinite(v):
-            status = _BAD_INPUT
-    lower, upper, jump = joints[_LOWER], joints[_UPPER], joints[_JUMP]
-    clipped = q.copy()
-    new_start = last.size == 0
-    for i in range(q.size):
-        if not math.isfinite(q[i]) or q[i] < lower[i] - tolerance or q[i] > upper[i] + tolerance:
-            status = _BAD_INPUT
-        clipped[i] = min(max(q[i], lower[i]), upper[i])
-        if not new_start and abs(clipped[i] - last[i]) > jump[i] * dt:
-            new_start = True
-    return status, clipped, new_start
-
-
-@kernel
-def _developed_view_step(
-    q, xdot, dt, last, tracking, target, held, feedback_gain, gain, centring_gain, threshold,
-    max_damping, reference, previous, jogged, joint_jacobians, support, table, rows, slots,
-    kinds, radii, first_point, radius, h_star, k2, obstacles, weight, report_form, link_scale,
-    joints, locked, out_jac, out_limited, out_free, out_inverse, out_promised, out_qdot,
-):  # fmt: skip  # pragma: no cover - compiled
-    """:meth:`JogController._plan` for a stack of developed-view tasks (see
-    :func:`robin_pin.tasks.developed_view_stack` for the task arrays), reading the frames
-    from ``table`` (K, 12) (:func:`robin_pin.kinematics.placement_table`) at ``rows``: the
-    task frames, then the points from ``first_point`` on.
-
-    The kept arrays (dim,) ``reference``, ``previous`` (valid when ``held``; else this is
-    a new start) and ``jogged`` are updated in place (the reference slid to the jogged
-    coordinates, or ``target`` when ``tracking``), and so are the ``out_*`` arrays: the
-    Jacobian and the :func:`robin_pin.solver.solve` limited and free joints, inverse,
-    promised task motion and qdot (returning arrays costs more than computing them).
-    Returns status (0; _BAD_INPUT, _CLIPPED for a q to clip first (:func:`_check_inputs`
-    with ``last``), a developed-view status, _OVERFLOW or _POINT_ON_AXIS; then nothing is
-    updated), the state x, the error, then q_next, sigma_min,
-    lambda, s, beta, reach, movable and any_limited of the solve, and the shrink factor of
-    a too large command."""
-    none = q.copy()
-    failed = (none, none, none, 0.0, 0.0, 1.0, 0.0, 0.0, False, False, 1.0)
-    status, clipped, new_start = _check_inputs(q, xdot, LIMIT_TOLERANCE, last, joints, dt)
-    if status:
-        return (status, *failed)
-    for i in range(q.size):
-        if clipped[i] != q[i]:
-            return (_CLIPPED, *failed)
-    held = held and not new_start
-    origins, axes = _origins_and_axes(table, rows)
-    jacobians = lwa_jacobians(joint_jacobians, support, origins)
-    status, state, jac = developed_view_stack(
-        jacobians, origins, axes, slots, kinds, radii, previous, held
-    )
-    if status:
-        return (status, *failed)
-    if tracking:
-        ref = target.copy()
-    elif not held:
-        ref = state.copy()
-    else:  # a coordinate released now is held where this step finds it (after its last jog)
-        ref = reference.copy()
-        for k in range(ref.size):
-            if xdot[k] != 0.0 or jogged[k]:
-                ref[k] = state[k]
-    error = developed_view_error(ref, state, kinds)
-    command = xdot + feedback_gain * error
-    size = np.abs(command).max()
-    if not math.isfinite(size):
-        return (_OVERFLOW, state, error, *failed[2:])
-    shrink = COMMAND_LIMIT / size if size > COMMAND_LIMIT else 1.0
-    gradient = NO_GRADIENT
-    if gain > 0.0 and first_point < rows.size:
-        terms = objective_kernel(
-            origins[first_point:], jacobians[first_point:], radius, h_star, k2, obstacles,
-            weight, report_form, link_scale,
-        )  # fmt: skip
-        if terms[1] < SINGULAR_TOLERANCE:  # a point on the pipe axis
-            return (_POINT_ON_AXIS, *failed)
-        gradient = gain * terms[6]
-    if centring_gain > 0.0:
-        centring = -centring_gain * (q - joints[_MIDDLE]) / joints[_HALF_RANGE2]
-        gradient = centring if gradient.size == 0 else gradient + centring
-    lower, upper = joints[_LOWER], joints[_UPPER]
-    solved = solve(
-        q, jac, command * shrink, gradient, locked, lower, upper, joints[_VMAX], dt, threshold,
-        max_damping, joints[_METRIC],
-    )  # fmt: skip
-    qdot, q_next, limited, free, inverse, sigma_min, damping, scale, beta, promised = solved[:10]
-    reach, movable, any_limited = solved[10:]
-    reference[:], previous[:] = ref, state
-    for k in range(jogged.size):
-        jogged[k] = xdot[k] != 0.0
-    out_jac[:], out_limited[:], out_free[:] = jac, limited, free
-    out_inverse[:], out_promised[:], out_qdot[:] = inverse, promised, qdot
-    scalars = (sigma_min, damping, scale, beta, reach, movable, any_limited, shrink)
-    return (0, state, error, q_next, *scalars)
-
-
-@kernel
-def _developed_view_correction(
-    states, q_next, q, jac, free, inverse, promised, dt, reach, table, rows, slots, kinds, radii,
-    joints,
-):  # fmt: skip  # pragma: no cover - compiled
-    """One :func:`robin_pin.solver.correction` of a developed-view stack: the residual is
-    the ``promised`` task motion minus the motion from ``states`` to the coordinates now
-    (the task frames read from ``table`` at ``rows``). Returns the developed-view status,
-    the configuration, (it - q) / dt and whether to correct again."""
-    origins, axes = _origins_and_axes(table, rows[: slots.max() + 1])
-    status, moved, _ = developed_view_stack(
-        _NO_JACOBIANS, origins, axes, slots, kinds, radii, states, True
-    )
-    if status:
-        return status, q_next, q_next, False
-    residual = promised + developed_view_error(states, moved, kinds)
-    q_next, again = correction(
-        q, q_next, jac, free, inverse, residual, joints[_LOWER], joints[_UPPER],
-        joints[_VLIMIT], dt, reach, joints[_METRIC],
-    )  # fmt: skip
-    return 0, q_next, (q_next - q) / dt, again
-
-
-@kernel
-def _origins_and_axes(table, rows):  # pragma: no cover - compiled
-    """Origins and z axes (len(rows), 3) of the placements ``table[rows]`` (K, 12)."""
-    origins, axes = np.empty((rows.size, 3)), np.empty((rows.size, 3))
-    for k in range(rows.size):
-        for c in range(3):
-            axes[k, c] = table[rows[k], 6 + c]  # the third column of the rotation
-            origins[k, c] = table[rows[k], 9 + c]
-    return origins, axes
-
-
-_NO_JACOBIANS = np.zeros((0, 6, 0))
+#: The compiled step (src/robin_core/jog.cpp): whether q continues the last step, the input
+#: checks (status, q clipped, new start), the plan of a developed-view stack (eq. 11, 19-30)
+#: and one Newton correction of it.
+_continues, _check_inputs = core._continues, core._check_inputs
+_developed_view_step, _developed_view_correction = (
+    core._developed_view_step,
+    core._developed_view_correction,
+)
 
 
 class _Saved(NamedTuple):
@@ -1281,7 +1129,7 @@ def alternative_controller(
     ``pipe_radius`` [m] (default: the one ``robot`` was loaded for) is the 3D safety
     layer's main pipe: mount the chain outside it (``load("alternative", base=...)``)."""
     _refuse_options("alternative_controller", options, ("tasks", "points"))
-    options.setdefault("pipe_radius", getattr(robot, "pipe_radius", None))
+    options.setdefault("pipe_radius", loaded_pipe_radius(robot))
     if options["pipe_radius"] is None:
         raise ParameterError("alternative_controller: pass pipe_radius (the robot has none)")
     return JogController(robot, tasks=[MovingFrameTask(frame)], points=(), **options)

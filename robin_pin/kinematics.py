@@ -13,8 +13,8 @@ import numpy as np
 import pinocchio as pin
 
 from robin_pin.checks import real_array
+from robin_pin.core import core
 from robin_pin.exceptions import ConfigurationError, FrameError
-from robin_pin.kernel_cache import kernel
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -145,22 +145,9 @@ def support_mask(model: pin.Model, frame_ids: Sequence[int]) -> np.ndarray:
     return mask
 
 
-@kernel
-def lwa_jacobians(joint_jacobians, support, origins):  # pragma: no cover - compiled
-    """Frame Jacobians (F, 6, nv) (LOCAL_WORLD_ALIGNED: [v of the origin; omega] in frame 0)
-    of frames with ``origins`` (F, 3) in frame 0 [m], from the columns (v; omega) of
-    ``joint_jacobians`` (6, nv) (Pinocchio's ``data.J``, world frame): v + omega x O and
-    omega for the columns that ``support`` (F, nv) bool marks, zero elsewhere (what
-    ``pin.getFrameJacobian(..., LOCAL_WORLD_ALIGNED)`` gives, without a call per frame)."""
-    count, n = origins.shape[0], joint_jacobians.shape[1]
-    out = np.zeros((count, 6, n))
-    for i in range(count):
-        x, y, z = origins[i, 0], origins[i, 1], origins[i, 2]
-        for col in range(n):
-            if support[i, col]:
-                v, w = joint_jacobians[:3, col], joint_jacobians[3:, col]
-                out[i, 0, col] = v[0] + w[1] * z - w[2] * y
-                out[i, 1, col] = v[1] + w[2] * x - w[0] * z
-                out[i, 2, col] = v[2] + w[0] * y - w[1] * x
-                out[i, 3, col], out[i, 4, col], out[i, 5, col] = w[0], w[1], w[2]
-    return out
+#: Frame Jacobians (F, 6, nv) (LOCAL_WORLD_ALIGNED: [v of the origin; omega] in frame 0) of frames
+#: with ``origins`` (F, 3) in frame 0 [m], from the columns (v; omega) of ``joint_jacobians`` (6,
+#: nv) (Pinocchio's ``data.J``, world frame): v + omega x O and omega for the columns that
+#: ``support`` (F, nv) bool marks, zero elsewhere (what ``pin.getFrameJacobian(...,
+#: LOCAL_WORLD_ALIGNED)`` gives, without a call per frame). (compiled: src/robin_core)
+lwa_jacobians = core.lwa_jacobians

@@ -33,9 +33,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robin_pin.checks import GAIN, HEIGHT, LENGTH, MARGIN, POSITION, real, real_array
+from robin_pin.core import core
 from robin_pin.developed_view import SINGULAR_TOLERANCE, check_radius, point_coordinates
 from robin_pin.exceptions import ConfigurationError, ParameterError
-from robin_pin.kernel_cache import kernel
 
 
 @dataclass(frozen=True)
@@ -251,160 +251,22 @@ class Objective:
 _NO_JACOBIAN = np.zeros((0, 3, 0))
 
 
-@kernel
-def objective_kernel(
-    origins, jac, radius, h_star, k2, obstacles, weight, report_form, link_scale
-):  # pragma: no cover - compiled
-    """The points' (l, z, h) (P, 3), their smallest distance from the pipe axis [m], w1,
-    w2, w3, the squared distances and dw/dq (eq. 23-30) in one pass over the P ``origins``
-    (P, 3), P - 1 links and m obstacles; ``jac`` (P, 3 or 6, n) the points' frame Jacobians
-    in frame 0 (only the linear rows 0-2 are read) or (0, 3, 0) for no gradient; the other
-    arguments are :attr:`Objective.kernel_arguments` (``link_scale`` 1 or 0 switches w4);
-    returns also w4 and the links' lowest
-    heights (P - 1,) [m].
-    The penalty f of d^2 is d^2 - r^2 (report_form) or -(r_m^2 - d^2)^2 / (r_m^2 - r^2);
-    for an ``inlet`` obstacle d^2 is s^2, the squared distance from the branch axis."""
-    count = origins.shape[0]
-    points = np.empty((count, 3))
-    rho = np.empty(count)
-    dw = np.zeros((count, 3))  # dw / d(l, z, h) of each point
-    w2 = 0.0
-    for i in range(count):
-        x, y = origins[i, 0], origins[i, 1]
-        rho[i] = math.sqrt(x * x + y * y)
-        points[i, 0] = radius * math.atan2(y, x)
-        points[i, 1] = origins[i, 2]
-        points[i, 2] = rho[i] - radius
-        dh = h_star - points[i, 2]
-        dw[i, 2] = k2[i] * dh
-        w2 -= 0.5 * k2[i] * dh * dh
-    m = obstacles.shape[0]
-    period = 2.0 * math.pi * radius
-    half = 0.5 * period
-    w1, w3 = np.zeros(m), np.zeros(m)
-    d2 = np.zeros((m, 2 * count - 1))
-    for j in range(m):
-        for i in range(2 * count - 1):
-            a = i if i < count else i - count  # the point, or the first point of the link
-            al = (points[a, 0] - obstacles[j, 0] + half) % period - half  # short way round
-            az = points[a, 1] - obstacles[j, 1]
-            k = 0.0
-            sl = sz = 0.0
-            if i >= count:  # link a -> a + 1, its end written next to its start
-                sl = (points[a + 1, 0] - points[a, 0] + half) % period - half
-                sz = points[a + 1, 1] - points[a, 1]
-                seg2 = sl * sl + sz * sz
-                if seg2 > 0.0:
-                    k = -(al * sl + az * sz) / seg2
-            if obstacles[j, 5] != 0.0:  # an inlet: the minimiser of s^2 on a link, interior only
-                if i >= count:
-                    k = _inlet_segment_minimum(al, az, sl, sz, radius, period)
-                kc = k
-                dd, cl, cz = _inlet_distance2(al + k * sl, az + k * sz, radius, period)
-                inside = i < count or 0.0 < k < 1.0
-            else:
-                kc = min(max(k, 0.0), 1.0)
-                cl, cz = al + kc * sl, az + kc * sz  # closest point relative to S_j
-                dd = cl * cl + cz * cz  # and (cl, cz) = grad(d^2) / 2
-                inside = 0.0 <= k <= 1.0
-            d2[j, i] = dd
-            if dd >= obstacles[j, 2] or not inside:
-                continue
-            if report_form:
-                f, fp = dd - obstacles[j, 3], 1.0
-            else:
-                gap = obstacles[j, 2] - dd
-                f, fp = -gap * gap / obstacles[j, 4], 2.0 * gap / obstacles[j, 4]
-            c = weight[j, i] * fp
-            if i < count:
-                w1[j] += 0.5 * weight[j, i] * f
-                dw[a, 0] += c * cl
-                dw[a, 1] += c * cz
-            else:
-                w3[j] += 0.5 * weight[j, i] * f
-                dw[a, 0] += c * (1.0 - kc) * cl
-                dw[a, 1] += c * (1.0 - kc) * cz
-                dw[a + 1, 0] += c * kc * cl
-                dw[a + 1, 1] += c * kc * cz
-    n = jac.shape[2]
-    grad = np.zeros(n)
-    w4, link_heights = 0.0, np.empty(max(count - 1, 0))
-    for i in range(count - 1):  # w4: the lowest point of link i, closed form (|xy| convex)
-        ax, ay = origins[i, 0], origins[i, 1]
-        vx, vy = origins[i + 1, 0] - ax, origins[i + 1, 1] - ay
-        v2 = vx * vx + vy * vy
-        t = min(max(-(ax * vx + ay * vy) / v2, 0.0), 1.0) if v2 > 0.0 else 0.0
-        px, py = ax + t * vx, ay + t * vy
-        rho_link = math.sqrt(px * px + py * py)
-        link_heights[i] = rho_link - radius
-        low = min(link_heights[i] - h_star, 0.0)
-        if low == 0.0 or rho_link < SINGULAR_TOLERANCE or link_scale == 0.0:
-            continue
-        w4 -= 0.5 * link_scale * k2[i] * low * low
-        c = -link_scale * k2[i] * low / rho_link  # dw4 / d(point), along the radial direction
-        for col in range(n):
-            for end, share in ((i, 1.0 - t), (i + 1, t)):
-                grad[col] += c * share * (px * jac[end, 0, col] + py * jac[end, 1, col])
-    rho_min = rho.min() if count else math.inf
-    if rho_min < SINGULAR_TOLERANCE:  # a point on the pipe axis: no gradient (the caller raises)
-        n = 0
-    for i in range(count if n > 0 else 0):  # chain rule through d(l, z, h)/dO (eq. 29)
-        x, y = origins[i, 0], origins[i, 1]
-        gl, gh = dw[i, 0] * radius / (rho[i] * rho[i]), dw[i, 2] / rho[i]
-        cx, cy, cz = x * gh - y * gl, y * gh + x * gl, dw[i, 1]
-        for col in range(n):
-            grad[col] += cx * jac[i, 0, col] + cy * jac[i, 1, col] + cz * jac[i, 2, col]
-    return points, rho_min, w1, w2, w3, d2, grad, w4, link_heights
+#: The points' (l, z, h) (P, 3), their smallest distance from the pipe axis [m], w1, w2, w3, the
+#: squared distances and dw/dq (eq. 23-30) in one pass over the P ``origins`` (P, 3), P - 1 links
+#: and m obstacles; ``jac`` (P, 3 or 6, n) the points' frame Jacobians in frame 0 (only the linear
+#: rows 0-2 are read) or (0, 3, 0) for no gradient; the other arguments are
+#: :attr:`Objective.kernel_arguments` (``link_scale`` 1 or 0 switches w4); returns also w4 and the
+#: links' lowest heights (P - 1,) [m]. The penalty f of d^2 is d^2 - r^2 (report_form) or -(r_m^2 -
+#: d^2)^2 / (r_m^2 - r^2); for an ``inlet`` obstacle d^2 is s^2, the squared distance from the
+#: branch axis. (compiled: src/robin_core)
+objective_kernel = core.objective_kernel
 
 
-@kernel
-def _inlet_distance2(dl, dz, radius, period):  # pragma: no cover - compiled
-    """s^2 = dz^2 + R^2 S(u), u = dl / R (dl wrapped), S = sin^2 u where cos u >= 0 and 1
-    behind the branch, and grad(s^2) / 2 in (l, z)."""
-    half = 0.5 * period
-    u = ((dl + half) % period - half) / radius
-    c = math.cos(u)
-    if c < 0.0:
-        return dz * dz + radius * radius, 0.0, dz
-    sn = math.sin(u)
-    return dz * dz + radius * radius * sn * sn, radius * sn * c, dz
+#: s^2 = dz^2 + R^2 S(u), u = dl / R (dl wrapped), S = sin^2 u where cos u >= 0 and 1 behind the
+#: branch, and grad(s^2) / 2 in (l, z). (compiled: src/robin_core)
+_inlet_distance2 = core._inlet_distance2
 
 
-@kernel
-def _inlet_segment_minimum(al, az, sl, sz, radius, period):  # pragma: no cover - compiled
-    """k in [0, 1] minimising s^2 on the link (al, az) + k (sl, sz): s^2 is not convex
-    along a link, so bracket on 33 samples and refine with safeguarded Newton steps."""
-    samples = 33
-    best, best_value = 0, math.inf
-    for n in range(samples):
-        k = n / (samples - 1)
-        value = _inlet_distance2(al + k * sl, az + k * sz, radius, period)[0]
-        if value < best_value:
-            best, best_value = n, value
-    lo, hi = max(best - 1, 0) / (samples - 1), min(best + 1, samples - 1) / (samples - 1)
-    k = best / (samples - 1)
-    half = 0.5 * period
-    for _ in range(50):
-        _, gl, gz = _inlet_distance2(al + k * sl, az + k * sz, radius, period)
-        slope = 2.0 * (gl * sl + gz * sz)
-        u = ((al + k * sl + half) % period - half) / radius
-        curvature = 2.0 * sz * sz
-        if math.cos(u) >= 0.0:
-            curvature += 2.0 * sl * sl * math.cos(2.0 * u)
-        if slope > 0.0:
-            hi = k
-        elif slope < 0.0:
-            lo = k
-        else:
-            break
-        new = k - slope / curvature if curvature > 0.0 else 0.5 * (lo + hi)
-        if not lo < new < hi:
-            new = 0.5 * (lo + hi)
-        if abs(new - k) < 1e-15:
-            break
-        k = new
-    value = _inlet_distance2(al + k * sl, az + k * sz, radius, period)[0]
-    for end in (0.0, 1.0):  # an end point is the point term's business
-        if _inlet_distance2(al + end * sl, az + end * sz, radius, period)[0] < value:
-            return end
-    return k
+#: k in [0, 1] minimising s^2 on the link (al, az) + k (sl, sz): s^2 is not convex along a link, so
+#: bracket on 33 samples and refine with safeguarded Newton steps. (compiled: src/robin_core)
+_inlet_segment_minimum = core._inlet_segment_minimum

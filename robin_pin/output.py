@@ -8,19 +8,23 @@ is replaced, not followed, and an earlier result is overwritten only with ``forc
 program writing several files writes each one it can (:class:`Batch`) before it reports
 the ones it could not.
 
-The programs in ``scripts/`` share the rest: a user error is one line
-``program: error: <message>`` on stderr and exit status 2 (:class:`ProgramParser`,
-:func:`user_errors`, :func:`number_flag`, :func:`folder_exists`), a bug still shows its
-traceback. Ctrl-C, SIGTERM and SIGHUP end a program the same way (:func:`ending_signals`):
-a KeyboardInterrupt, after which it keeps what it ran and says so in one line, exit status
-130 (:func:`interrupted`); no temporary file is left behind, whenever the interrupt comes
-(temporary files are made and removed with these signals held back).
+CSV results share one shape, a header row then the rows (:func:`write_rows`).
+
+The programs (:mod:`robin_pin.programs`, run by ``robin-pin`` and ``scripts/``) share the
+rest: a user error is one line ``program: error: <message>`` on stderr and exit status 2
+(:class:`ProgramParser`, :func:`user_errors`, :func:`number_flag`, :func:`folder_exists`),
+a bug still shows its traceback. Ctrl-C, SIGTERM and SIGHUP end a program the same way
+(:func:`ending_signals`): a KeyboardInterrupt, after which it keeps what it ran and says so
+in one line, exit status 130 (:func:`interrupted`); no temporary file is left behind,
+whenever the interrupt comes (temporary files are made and removed with these signals held
+back).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import csv
 import os
 import re
 import signal
@@ -28,7 +32,7 @@ import stat
 import sys
 import tempfile
 import threading
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, NoReturn
 
@@ -333,6 +337,21 @@ def write_atomic(path: str | os.PathLike, content: str | bytes) -> Path:
     return Path(path)
 
 
+def write_rows(
+    path: str | os.PathLike, header: Sequence[str], rows: Iterable[Iterable[object]]
+) -> Path:
+    """Write a CSV file to ``path`` atomically (:func:`atomic_open`): the ``header`` row, then
+    ``rows``; a text cell is written as it is, any other cell is a number written as
+    ``repr(float(cell))`` (the shortest text that reads back as the same float)."""
+    with atomic_open(path, "w", newline="", encoding="utf-8") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(header)
+        writer.writerows(
+            [cell if isinstance(cell, str) else repr(float(cell)) for cell in row] for row in rows
+        )
+    return Path(path)
+
+
 class Batch:
     """Several results written one by one, each whatever became of the ones before:
     :meth:`save` keeps a failure and goes on, :meth:`check` then raises one
@@ -431,13 +450,6 @@ def folder_exists(path: str | os.PathLike, flag: str) -> bool:
     return True
 
 
-#: Packages whose Python code an interrupt must not cut (:func:`ending_signals`): numba's
-#: dispatcher and compiler left with an exception from a signal handler give a SystemError,
-#: or fail in every later call ("generator raised StopIteration").
-UNINTERRUPTIBLE = ("numba", "llvmlite")
-#: How long [s] an interrupt that came inside :data:`UNINTERRUPTIBLE` code waits to be
-#: raised again.
-RETRY_INTERRUPT = 0.005
 #: How long [s] a program has to take an interrupt (:func:`interrupt_taken`) before it is
 #: raised again: Python drops an exception raised in a weakref callback or ``__del__``
 #: (garbage collection), where a signal's handler may run.
@@ -454,12 +466,12 @@ class _Interrupts:
         self.timers: list[threading.Timer] = []
         self.lock = threading.Lock()
 
-    def later(self, signum: int, delay: float, ticket: int | None = None) -> None:
+    def later(self, signum: int, delay: float, ticket: int) -> None:
         """Raise ``signum`` again after ``delay`` [s] (unless interrupt ``ticket`` has been
         taken by then)."""
 
         def again() -> None:
-            if ticket is None or self.taken < ticket:
+            if self.taken < ticket:
                 signal.raise_signal(signum)  # its handler then runs in the main thread
 
         timer = threading.Timer(delay, again)
@@ -478,29 +490,9 @@ class _Interrupts:
 _INTERRUPTS = _Interrupts()
 
 
-def _uninterruptible(frame) -> bool:
-    """Whether ``frame`` or a caller of it runs code of :data:`UNINTERRUPTIBLE`."""
-    folders = []
-    for name in UNINTERRUPTIBLE:
-        module = sys.modules.get(name)
-        if getattr(module, "__file__", None):
-            folders.append(os.path.dirname(module.__file__) + os.sep)
-    if not folders:
-        return False
-    while frame is not None:
-        if frame.f_code.co_filename.startswith(tuple(folders)):
-            return True
-        frame = frame.f_back
-    return False
-
-
 def _raise_interrupt(signum, frame) -> None:
     """A KeyboardInterrupt, raised again after :data:`SWALLOWED_AFTER` unless the program
-    takes it; inside :data:`UNINTERRUPTIBLE` code, the signal raised again a moment later
-    instead (when it is out of it)."""
-    if _uninterruptible(frame):
-        _INTERRUPTS.later(signum, RETRY_INTERRUPT)
-        return
+    takes it."""
     _INTERRUPTS.raised += 1
     _INTERRUPTS.later(signum, SWALLOWED_AFTER, _INTERRUPTS.raised)
     raise KeyboardInterrupt
@@ -516,10 +508,9 @@ def interrupt_taken() -> None:
 def ending_signals() -> Iterator[None]:
     """Around a program: Ctrl-C, SIGTERM and SIGHUP all raise KeyboardInterrupt, so that it
     ends through its interrupt path (keeping what it ran, temporary files removed,
-    :func:`interrupt_taken` then :func:`interrupted`). None of them is raised inside
-    numba's own code (its dispatcher, its compiler: :data:`UNINTERRUPTIBLE`), which it would
-    break, but just after; one dropped by Python (in a garbage collector's callback) is
-    raised again. An ignored signal stays ignored; the handlers are put back at the end.
+    :func:`interrupt_taken` then :func:`interrupted`); one dropped by Python (in a garbage
+    collector's callback) is raised again (a compiled call is never cut: Python runs the
+    handler after it). An ignored signal stays ignored; the handlers are put back at the end.
     Only in the main thread (elsewhere nothing is changed)."""
     if threading.current_thread() is not threading.main_thread():
         yield

@@ -4,7 +4,6 @@ scenarios a JOG program plays (:func:`jog_scenarios`) and which hold welds
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,7 +13,7 @@ import pinocchio as pin
 
 from robin_pin.exceptions import ScenarioError
 from robin_pin.jog import JogController
-from robin_pin.output import atomic_open
+from robin_pin.output import write_rows
 from robin_pin.safety_report import UNKNOWN_CLEARANCE, GroupClearance, SafetyReport
 from robin_pin.scenario import Scenario, parse_scenario, read_scenario_file, shipped_scenarios
 from robin_pin.tasks import MovingFrameTask, moving_frame
@@ -365,42 +364,38 @@ def format_summaries(summaries: list[RunSummary]) -> str:
 
 def write_csv(run: Run, path: str | Path) -> None:
     """time, every joint, the task coordinates, the clearances; one row per instant.
-    Written atomically (:func:`robin_pin.output.atomic_open`: a temporary file renamed over
+    Written atomically (:func:`robin_pin.output.write_rows`: a temporary file renamed over
     ``path``, a symlink there replaced, not followed); an :class:`OutputError` when it
     cannot be written."""
     n = run.q.shape[1]
     names = [label.split(".", 1)[1] if label.startswith("ee.") else label for label in run.labels]
-    with atomic_open(path, "w", newline="", encoding="utf-8") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(
-            [
-                "time",
-                *(f"joint_{i + 1}" for i in range(n)),
-                *names,
-                "point_clearance",
-                "link_clearance",
-                *(f"clearance_{group}" for group in GroupClearance._fields),
-                "safety_scale",
-                "safety_reason",
-            ]
-        )
-        clearance = (
-            run.clearance
-            if run.clearance is not None
-            else np.full((len(run.times), _GROUP_COUNT), np.nan)
-        )
-        scale = run.safety_scale if run.safety_scale is not None else np.ones(len(run.times))
-        reasons = run.safety_reason or ("",) * len(run.times)
-        for i in range(len(run.times)):
-            writer.writerow(
-                [
-                    repr(float(run.times[i])),
-                    *map(repr, map(float, run.q[i])),
-                    *map(repr, map(float, run.x[i])),
-                    repr(float(run.point_clearance[i])),
-                    repr(float(run.link_clearance[i])),
-                    *map(repr, map(float, clearance[i])),
-                    repr(float(scale[i])),
-                    reasons[i],
-                ]
-            )
+    header = [
+        "time",
+        *(f"joint_{i + 1}" for i in range(n)),
+        *names,
+        "point_clearance",
+        "link_clearance",
+        *(f"clearance_{group}" for group in GroupClearance._fields),
+        "safety_scale",
+        "safety_reason",
+    ]
+    count = len(run.times)
+    clearance = (
+        run.clearance if run.clearance is not None else np.full((count, _GROUP_COUNT), np.nan)
+    )
+    scale = run.safety_scale if run.safety_scale is not None else np.ones(count)
+    reasons = run.safety_reason or ("",) * count
+    rows = (
+        [
+            run.times[i],
+            *run.q[i],
+            *run.x[i],
+            run.point_clearance[i],
+            run.link_clearance[i],
+            *clearance[i],
+            scale[i],
+            reasons[i],
+        ]
+        for i in range(count)
+    )
+    write_rows(path, header, rows)

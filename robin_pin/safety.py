@@ -42,24 +42,19 @@ import pinocchio as pin
 
 from robin_pin.bodies import ON_PIPE_LINKS, RobotBodies, robot_bodies
 from robin_pin.checks import ACCELERATION, DISTANCE, DURATION, MARGIN, RELATIVE, SPEED, real
+from robin_pin.core import core
 from robin_pin.distances import (
     BOX,
     CYLINDER,
     PIPE,
     ROW,
     TORUS,
-    capsule_capsule,
-    capsule_solid,
-    point_rate_row,
-    solid_value,
 )
 from robin_pin.exceptions import ParameterError
-from robin_pin.kernel_cache import kernel
 from robin_pin.kinematics import placement_table, support_mask
 from robin_pin.objective import CircularObstacle
 from robin_pin.safety_report import CONTACT, GROUPS, GroupClearance, SafetyReport
 from robin_pin.scene import Box, Cylinder
-from robin_pin.solver import damped_inverse
 
 #: A pair farther than this beyond its d_s and the influence zone [m] is only bounded (by
 #: its bounding sphere: one distance call), not solved; its distance is then a lower bound.
@@ -258,7 +253,6 @@ class SafetyLayer:
         self._state = np.concatenate(
             [np.full(nv, np.inf), np.zeros(len(GroupClearance._fields)), np.zeros(len(capsules))]
         )
-        _warm_up(nv)
         # the compiled check's arguments after (q, qdot, previous qdot, dt), the same arrays
         # every step when the placements are read in place (data.J is a view as well)
         self._arguments = None
@@ -470,54 +464,21 @@ def _levers(model: pin.Model, frame_ids: np.ndarray, capsules) -> np.ndarray:
     return out
 
 
-def _warm_up(n: int) -> None:
-    """Compile (or load from numba's cache) the kernels that only a constrained step calls,
-    with the argument types of the step, so that the first close approach does not stall
-    the control loop."""
-    jac, free = np.zeros((1, n)), np.ones(n, dtype=bool)
-    N = _null_projector(jac, free)
-    _least_change(np.zeros((1, n)) @ N, np.zeros(1), np.zeros(1))
-    _excess(np.zeros(n), np.zeros(n), np.ones(n), 1.0)
-
-
 #: Pair kinds: a body against a solid, or two bodies.
 _SOLID, _BODY = 0, 1
 
 
-@kernel
-def _excess(qdot, previous, acceleration, dt):  # pragma: no cover - compiled
-    """max |qdot - previous| / (acceleration dt), 0 for an unknown ``previous`` ((0,))."""
-    if previous.size == 0:
-        return 0.0
-    worst = 0.0
-    for i in range(qdot.size):
-        worst = max(worst, abs(qdot[i] - previous[i]) / (acceleration[i] * dt))
-    return worst
+#: max |qdot - previous| / (acceleration dt), 0 for an unknown ``previous`` ((0,)). (compiled:
+#: src/robin_core)
+_excess = core._excess
 
 
-@kernel
-def _null_projector(jac, free):  # pragma: no cover - compiled
-    """The null-space projector N = F - J_f^T (J_f J_f^T)^+ J_f (n, n) of the task Jacobian
-    ``jac`` (m, n) over the ``free`` joints (F = diag(free), J_f = J F): J N = 0, and N v
-    is the least change in the null space (unweighted, like the objective's null-space
-    term: the joint weights shape the task motion only). Singular task directions are
-    dropped (:func:`robin_pin.solver.damped_inverse` without damping)."""
-    m, n = jac.shape
-    columns = np.flatnonzero(free)
-    inverse = damped_inverse(jac, columns, np.ones(n), 0.0, 0.0)[0]
-    out = np.zeros((n, n))
-    jf = np.zeros((m, n))
-    for col in columns:
-        out[col, col] = 1.0
-        jf[:, col] = jac[:, col]
-    weights = inverse @ jf  # (m, n)
-    for a in columns:
-        for b in columns:
-            total = 0.0
-            for r in range(m):
-                total += jf[r, a] * weights[r, b]
-            out[a, b] -= total
-    return out
+#: The null-space projector N = F - J_f^T (J_f J_f^T)^+ J_f (n, n) of the task Jacobian ``jac`` (m,
+#: n) over the ``free`` joints (F = diag(free), J_f = J F): J N = 0, and N v is the least change in
+#: the null space (unweighted, like the objective's null-space term: the joint weights shape the
+#: task motion only). Singular task directions are dropped (:func:`robin_pin.solver.damped_inverse`
+#: without damping). (compiled: src/robin_core)
+_null_projector = core._null_projector
 
 
 def _feasible(qdot, A, bound, q, limits, dt) -> bool:
@@ -543,34 +504,12 @@ def _null_fix(qdot, N, A, bound, lam):
     return current
 
 
-@kernel
-def _least_change(G, need, lam):  # pragma: no cover - compiled
-    """The least-norm y (n,) with G y >= need (k,), by Hildreth's dual coordinate ascent on
-    the multipliers ``lam`` (k,) >= 0 (updated in place: a warm start for a similar
-    problem; it converges for any consistent set, redundant rows included); stops when no
-    row is violated by more than 1e-9, when a sweep changes y by less than 1e-12 (an
-    inconsistent set stalls), or after 200 sweeps (the caller checks the result)."""
-    k = G.shape[0]
-    norms = np.empty(k)
-    for i in range(k):
-        norms[i] = G[i] @ G[i]
-        lam[i] = max(lam[i], 0.0)
-    y = G.T @ lam
-    for _ in range(200):
-        worst, moved = 0.0, 0.0
-        for i in range(k):
-            if norms[i] < 1e-18:
-                continue
-            gap = need[i] - G[i] @ y
-            step = max(-lam[i], gap / norms[i])
-            if step != 0.0:
-                lam[i] += step
-                y += step * G[i]
-                moved = max(moved, abs(step) * math.sqrt(norms[i]))
-            worst = max(worst, gap)
-        if worst < 1e-9 or moved < 1e-12:
-            break
-    return y
+#: The least-norm y (n,) with G y >= need (k,), by Hildreth's dual coordinate ascent on the
+#: multipliers ``lam`` (k,) >= 0 (updated in place: a warm start for a similar problem; it
+#: converges for any consistent set, redundant rows included); stops when no row is violated by
+#: more than 1e-9, when a sweep changes y by less than 1e-12 (an inconsistent set stalls), or after
+#: 200 sweeps (the caller checks the result). (compiled: src/robin_core)
+_least_change = core._least_change
 
 
 def _resolve(qdot, jac, free, A, bound, q, limits, dt):
@@ -613,156 +552,28 @@ def _resolve(qdot, jac, free, A, bound, q, limits, dt):
     return np.zeros_like(qdot), 0.0, binding
 
 
-@kernel
-def _pair_distances(
-    table, rows, bodies, solids, pairs, pair_state, far, work, moved
-):  # fmt: skip  # pragma: no cover - compiled
-    """Writes into ``work`` (pairs, 10) the distance, the witness points on the first and
-    second body (6) and the normal (3) of every pair (``pairs`` (P, 4): kind, first, second,
-    group). The bodies (B, 7 + n: a, b, radius in their frame, then their levers) are placed
-    by the rows ``rows`` of the placement ``table`` (K, 12) [rotation column-major,
-    translation]; ``pair_state`` (P, 2) holds each pair's allowance and slack. A pair
-    farther than ``far`` beyond its allowance by the bound of its bounding spheres keeps
-    that bound (a lower bound, with no witness).
-
-    Temporal coherence: ``slack`` (pairs,) is how far beyond ``allowance + far`` each pair
-    was at the last call (updated here; -inf: unknown) and ``moved`` (B,) how far each body
-    can have moved since [m]: a pair whose slack exceeds the motion of its two bodies is
-    still that far at least, and keeps the lower bound without being evaluated."""
-    ends, kinds, first, second = bodies[:, :7], pairs[:, 0], pairs[:, 1], pairs[:, 2]
-    allowance, slack = pair_state[:, 0], pair_state[:, 1]
-    distances, witness, normals = work[:, 0], work[:, 1:7], work[:, 7:10]
-    count = ends.shape[0]
-    a, b = np.empty((count, 3)), np.empty((count, 3))
-    reach = np.empty(count)  # radius of each capsule's bounding sphere
-    for k in range(count):
-        placement = table[rows[k]]
-        half = 0.0
-        for i in range(3):
-            a[k, i] = b[k, i] = placement[9 + i]
-            for j in range(3):
-                a[k, i] += placement[3 * j + i] * ends[k, j]
-                b[k, i] += placement[3 * j + i] * ends[k, 3 + j]
-            half += (b[k, i] - a[k, i]) ** 2
-        reach[k] = 0.5 * math.sqrt(half) + ends[k, 6]
-    for p in range(kinds.size):
-        i, j = first[p], second[p]
-        left = slack[p] - moved[i] - (moved[j] if kinds[p] == _BODY else 0.0)
-        if left > 0.0:  # too far to matter yet: a lower bound, not evaluated
-            slack[p] = left
-            distances[p] = allowance[p] + far + left
-            continue
-        slack[p] = -np.inf
-        if kinds[p] == _SOLID and solids[j, 0] == PIPE:  # the main pipe in closed form, inline
-            ax, ay, bx, by = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
-            vx, vy = bx - ax, by - ay
-            v2 = vx * vx + vy * vy
-            t = min(max(-(ax * vx + ay * vy) / v2, 0.0), 1.0) if v2 > 0.0 else 0.0
-            x, y = ax + t * vx, ay + t * vy
-            rho = math.sqrt(x * x + y * y)
-            witness[p, 0], witness[p, 1], witness[p, 2] = x, y, a[i, 2] + t * (b[i, 2] - a[i, 2])
-            normals[p, 0], normals[p, 1] = (x / rho, y / rho) if rho > 0.0 else (1.0, 0.0)
-            normals[p, 2] = 0.0
-            distances[p] = rho - solids[j, 1] - ends[i, 6]
-            slack[p] = distances[p] - allowance[p] - far
-        elif kinds[p] == _SOLID:
-            row = solids[j]
-            x = 0.5 * (a[i, 0] + b[i, 0])
-            y = 0.5 * (a[i, 1] + b[i, 1])
-            z = 0.5 * (a[i, 2] + b[i, 2])
-            bound = solid_value(row, x, y, z) - reach[i]
-            if bound > allowance[p] + far:
-                distances[p] = bound
-                slack[p] = bound - allowance[p] - far
-                continue
-            distances[p] = capsule_solid(row, a[i], b[i], ends[i, 6], witness[p, :3], normals[p])
-        else:
-            gap = 0.0  # of the bounding spheres
-            for c in range(3):
-                gap += (a[i, c] + b[i, c] - a[j, c] - b[j, c]) ** 2
-            gap = 0.5 * math.sqrt(gap) - reach[i] - reach[j]
-            if gap > allowance[p] + far:
-                distances[p] = gap
-                slack[p] = gap - allowance[p] - far
-                continue
-            distances[p] = capsule_capsule(
-                a[i], b[i], ends[i, 6], a[j], b[j], ends[j, 6], witness[p, :3], witness[p, 3:],
-                normals[p],
-            )  # fmt: skip
+#: Writes into ``work`` (pairs, 10) the distance, the witness points on the first and second body
+#: (6) and the normal (3) of every pair (``pairs`` (P, 4): kind, first, second, group). The bodies
+#: (B, 7 + n: a, b, radius in their frame, then their levers) are placed by the rows ``rows`` of
+#: the placement ``table`` (K, 12) [rotation column-major, translation]; ``pair_state`` (P, 2)
+#: holds each pair's allowance and slack. A pair farther than ``far`` beyond its allowance by the
+#: bound of its bounding spheres keeps that bound (a lower bound, with no witness). (compiled:
+#: src/robin_core)
+_pair_distances = core._pair_distances
 
 
-@kernel
-def _rate_row(joint_jacobians, pair, support, witness, normal, row):  # pragma: no cover
-    """Writes d(distance)/dq of one pair (kind, first, second, group) into ``row`` (n,): n .
-    v of the witness point on the first body, minus that of the second for a body pair."""
-    row[:] = 0.0
-    point_rate_row(joint_jacobians, support[pair[1]], witness[:3], normal, row, 1.0)
-    if pair[0] == _BODY:
-        point_rate_row(joint_jacobians, support[pair[2]], witness[3:], normal, row, -1.0)
+#: The rate rows (distance rate per joint velocity) of every pair into ``out`` (pairs, n).
+_rate_rows = core._rate_rows
 
 
-@kernel
-def _rate_rows(joint_jacobians, pairs, support, witness, normals, out):  # pragma: no cover
-    """:func:`_rate_row` of every pair into ``out`` (pairs, n)."""
-    for p in range(pairs.shape[0]):
-        _rate_row(joint_jacobians, pairs[p], support, witness[p], normals[p], out[p])
-
-
-@kernel
-def _check(
-    q, qdot, previous_qdot, dt, table, rows, joint_jacobians, bodies, solids, pairs,
-    pair_state, support, settings, work, A, bound, active, state,
-):  # fmt: skip  # pragma: no cover - compiled
-    """The velocity dampers of one step (module doc, steps 1-3), written into the buffers:
-    the distances (``work``), rows A (k, n) and bounds (k,) of the dampers within the
-    influence zone and their pair indices ``active``, the smallest distance per group
-    (``state``: the last q (n,), the group minima (4,), the bodies' motion (B,)).
-    ``settings``: influence, approach speed, far, the joints' acceleration limits (n,).
-    d_s = the pair's allowance + the approach speed at ``previous_qdot`` ((0,): unknown)
-    times (T / 2 + dt), T the stopping time within the acceleration limits. Far pairs are
-    skipped while the joints' motion since the last call (the bodies' levers bound each
-    one's displacement per radian of each joint) cannot have brought them near
-    (:func:`_pair_distances`). Returns k, the pair with the smallest distance beyond its
-    allowance and whether ``qdot`` violates a damper."""
-    n = q.size
-    levers, kinds, groups = bodies[:, 7:], pairs[:, 0], pairs[:, 3]
-    allowance, distances = pair_state[:, 0], work[:, 0]
-    witness, normals = work[:, 1:7], work[:, 7:10]
-    influence, approach_speed, far = settings[0], settings[1], settings[2]
-    acceleration = settings[3:]
-    last_q, group_min, moved = state[:n], state[n : n + 4], state[n + 4 :]
-    for k in range(moved.size):  # how far each body can have moved since the last call
-        total = 0.0
-        for col in range(q.size):
-            total += abs(q[col] - last_q[col]) * levers[k, col]
-        moved[k] = total if math.isfinite(total) else np.inf
-    last_q[:] = q
-    _pair_distances(table, rows, bodies, solids, pairs, pair_state, influence + far, work, moved)
-    previous = previous_qdot if previous_qdot.size else np.zeros(n)
-    stop_time = dt
-    for col in range(n):
-        stop_time = max(stop_time, 0.5 * abs(previous[col]) / acceleration[col] + dt)
-    count, closest, closest_gap, violated = 0, 0, np.inf, False
-    group_min[:] = np.inf
-    for p in range(kinds.size):
-        d = distances[p]
-        group_min[groups[p]] = min(group_min[groups[p]], d)
-        if d - allowance[p] < closest_gap:
-            closest, closest_gap = p, d - allowance[p]
-        if d - allowance[p] >= influence + far:
-            continue
-        row = A[count]
-        _rate_row(joint_jacobians, pairs[p], support, witness[p], normals[p], row)
-        rate, planned = 0.0, 0.0
-        for col in range(n):
-            planned += row[col] * qdot[col]
-            rate += row[col] * previous[col]
-        d_s = allowance[p] + max(-rate, 0.0) * stop_time
-        gap = d - d_s
-        if gap >= influence:
-            continue
-        bound[count] = -approach_speed * max(gap, 0.0) / influence
-        violated |= planned < bound[count] - RATE_TOLERANCE
-        active[count] = p
-        count += 1
-    return count, closest, violated
+#: The velocity dampers of one step (module doc, steps 1-3), written into the buffers: the
+#: distances (``work``), rows A (k, n) and bounds (k,) of the dampers within the influence zone and
+#: their pair indices ``active``, the smallest distance per group (``state``: the last q (n,), the
+#: group minima (4,), the bodies' motion (B,)). ``settings``: influence, approach speed, far, the
+#: joints' acceleration limits (n,). d_s = the pair's allowance + the approach speed at
+#: ``previous_qdot`` ((0,): unknown) times (T / 2 + dt), T the stopping time within the
+#: acceleration limits. Far pairs are skipped while the joints' motion since the last call (the
+#: bodies' levers bound each one's displacement per radian of each joint) cannot have brought them
+#: near (:func:`_pair_distances`). Returns k, the pair with the smallest distance beyond its
+#: allowance and whether ``qdot`` violates a damper. (compiled: src/robin_core)
+_check = core._check

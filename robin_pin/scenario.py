@@ -41,10 +41,10 @@ from robin_pin.checks import (
     THRESHOLD,
     Range,
 )
-from robin_pin.description import PARAMETERS, VARIANTS, check_parameters, load
-from robin_pin.description import RANGES as ROBOT_PARAMETER_RANGES
 from robin_pin.exceptions import RobinError, ScenarioError, SingularityError
 from robin_pin.jog import JogController, alternative_controller, conventional_controller
+from robin_pin.model import PARAMETERS, VARIANTS, check_parameters, load
+from robin_pin.model import RANGES as ROBOT_PARAMETER_RANGES
 from robin_pin.objective import CircularObstacle, InletObstacle
 from robin_pin.scene import DIRECTION, Box, Cylinder
 from robin_pin.start import start_for

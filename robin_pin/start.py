@@ -23,10 +23,10 @@ import numpy as np
 import pinocchio as pin
 
 from robin_pin.bodies import PROBE_LINK
-from robin_pin.description import default_parameters, load
 from robin_pin.developed_view import developed_view, wrap_l
 from robin_pin.exceptions import RobinError, ScenarioError, SingularityError
 from robin_pin.jog import JogController
+from robin_pin.model import default_parameters, load
 from robin_pin.safety_report import CONTACT_DEPTH
 
 #: Extra room [m] beyond each pair's d_s that a computed start keeps.

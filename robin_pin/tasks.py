@@ -14,9 +14,9 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
-from robin_pin.developed_view import COORDINATES, check_radius, frame_kernel, frame_terms
+from robin_pin.core import core
+from robin_pin.developed_view import COORDINATES, check_radius, frame_terms
 from robin_pin.exceptions import ParameterError, SingularityError
-from robin_pin.kernel_cache import kernel
 from robin_pin.kinematics import cross
 
 
@@ -136,71 +136,16 @@ def developed_view_arrays(
     return np.array(slots), np.array(kinds), np.array(radii, dtype=float)
 
 
-@kernel
-def developed_view_error(reference, state, kinds):  # pragma: no cover - compiled
-    """reference - state (dim,) of stacked developed-view coordinates, alpha (kind 3) wrapped
-    to [-pi, pi], the others (tilt, kind 4, included) not (the compiled
-    :meth:`DevelopedViewTask.error`)."""
-    e = reference - state
-    turn = 2.0 * math.pi
-    for k in range(e.size):
-        if kinds[k] == 3:
-            e[k] -= turn * round(e[k] / turn)
-    return e
+#: reference - state (dim,) of stacked developed-view coordinates, alpha (kind 3) wrapped to [-pi,
+#: pi], the others (tilt, kind 4, included) not (the compiled :meth:`DevelopedViewTask.error`).
+#: (compiled: src/robin_core)
+developed_view_error = core.developed_view_error
 
 
-@kernel
-def developed_view_stack(
-    jacobians, origins, axes, slots, kinds, radii, previous, unwrap
-):  # pragma: no cover - compiled
-    """Stacked developed-view coordinates, the compiled form of a stack of
-    :class:`DevelopedViewTask`: coordinate k is ``COORDINATES[kinds[k]]`` of frame
-    ``slots[k]`` on a pipe of radius ``radii[k]`` [m].
-
-    ``origins`` and z ``axes`` (F, 3) of the frames in frame 0; l is unwrapped to within
-    pi R of ``previous`` (dim,) when ``unwrap``. ``jacobians`` (F, 6, n): the frames'
-    LOCAL_WORLD_ALIGNED Jacobians, or (0, 6, 0) for the state alone. Returns the status of
-    the first singular coordinate (0: none, see
-    :func:`robin_pin.developed_view.frame_kernel`), the state (dim,) and d(state)/dq
-    (dim, n) = M J (eq. 21), or (dim, 0).
-    """
-    dim, n = slots.size, jacobians.shape[2]
-    rows_wanted = jacobians.shape[0] > 0
-    state = np.empty(dim)
-    jac = np.zeros((dim, n))
-    values, rows = np.zeros(5), np.zeros((5, 6))
-    # the frame in values and rows, and whether they hold its alpha and its tilt
-    done, done_radius, done_heading, done_tilt = -1, 0.0, False, False
-    for k in range(dim):
-        f, kind = slots[k], kinds[k]
-        heading = kind == 3  # alpha, with its radial-axis singularity
-        tilt = kind >= 3  # the tilt is cheap and never singular: with any axis coordinate
-        if (
-            f != done
-            or radii[k] != done_radius
-            or (heading and not done_heading)
-            or (tilt and not done_tilt)
-        ):
-            o, a = origins[f], axes[f]
-            rows[:] = 0.0
-            status = frame_kernel(
-                o[0], o[1], o[2], a[0], a[1], a[2], radii[k], heading, tilt, rows_wanted,
-                values, rows,
-            )  # fmt: skip
-            if status:
-                return status, state, jac
-            done, done_radius, done_heading, done_tilt = f, radii[k], heading, tilt
-        value = values[kind]
-        if kind == 0 and unwrap:
-            period = 2.0 * math.pi * radii[k]
-            value += period * round((previous[k] - value) / period)
-        state[k] = value
-        for col in range(n):
-            total = 0.0
-            for r in range(6):
-                total += rows[kind, r] * jacobians[f, r, col]
-            jac[k, col] = total
-    return 0, state, jac
+#: Stacked developed-view coordinates, the compiled form of a stack of :class:`DevelopedViewTask`:
+#: coordinate k is ``COORDINATES[kinds[k]]`` of frame ``slots[k]`` on a pipe of radius ``radii[k]``
+#: [m]. (compiled: src/robin_core)
+developed_view_stack = core.developed_view_stack
 
 
 def moving_frame(axis: np.ndarray) -> tuple[np.ndarray, bool]:

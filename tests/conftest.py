@@ -6,12 +6,6 @@ import numpy as np
 import pytest
 
 import robin_pin
-from robin_pin.kernel_cache import drop_stale_kernels
-
-
-def pytest_configure(config):
-    # a checkout being edited: numba would keep kernels whose callees changed (kernel_cache)
-    drop_stale_kernels()
 
 
 @pytest.fixture(scope="session")

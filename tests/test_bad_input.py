@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+import robin_description
 
 import robin_pin
 from robin_pin.scenario import load_scenario
@@ -733,18 +734,18 @@ def test_load_and_urdf_string_are_safe_from_threads():
     caches are cleared first so that xacro really runs in every thread)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from robin_pin import description
+    from robin_pin import model
 
     rng = np.random.default_rng(12)
     cases = [{"L3": float(v), "cells": int(c)} for v, c in zip(
         rng.uniform(0.1, 0.3, 24), rng.integers(1, 5, 24), strict=True
     )]  # fmt: skip
-    description._expand.cache_clear()
-    description._build.cache_clear()
+    model._expand.cache_clear()
+    model._build.cache_clear()
     with ThreadPoolExecutor(12) as pool:
         urdfs = list(pool.map(lambda kw: robin_pin.urdf_string(**kw), cases))
         robots = list(pool.map(lambda kw: robin_pin.load(**kw), cases))
-    description._expand.cache_clear()
+    model._expand.cache_clear()
     for kwargs, urdf, robot in zip(cases, urdfs, robots, strict=True):
         serial = robin_pin.urdf_string(**kwargs)
         assert urdf == serial
@@ -759,9 +760,12 @@ def _package_copy(root: Path) -> Path:
     site = root / "site"
     source = Path(robin_pin.__file__).parent
     shutil.copytree(source, site / "robin_pin", ignore=shutil.ignore_patterns("__pycache__"))
-    description = Path(str(robin_pin.description.description_dir()))
+    compiled = Path(robin_pin.core.core.__file__)  # site-packages/robin_pin in an editable install
+    shutil.copy2(compiled, site / "robin_pin" / compiled.name)
     shutil.copytree(
-        description, site / "robin_description", ignore=shutil.ignore_patterns("__pycache__")
+        robin_description.PACKAGE_PATH,
+        site / "robin_description",
+        ignore=shutil.ignore_patterns("__pycache__"),
     )
     return site
 
@@ -776,22 +780,27 @@ def test_import_deletes_nothing_and_writes_only_caches(tmp_path):
     site = _package_copy(tmp_path)
     cache = site / "robin_pin" / "__pycache__"
     cache.mkdir()
-    planted = cache / "jog._step-1.py311.nbi"  # what drop_stale_kernels used to delete
+    planted = cache / "jog._step-1.py311.nbi"  # a stale cache file (numba's, before issue 13)
     planted.write_bytes(b"\0")
-    before = {p: p.stat().st_mtime_ns for p in site.rglob("*") if "__pycache__" not in p.parts}
+    files = lambda: {  # noqa: E731
+        p: p.stat().st_mtime_ns
+        for p in site.rglob("*")
+        if p.is_file() and "__pycache__" not in p.parts
+    }
+    before = files()
     env = {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(site), "HOME": str(tmp_path)}
     result = subprocess.run(
         [sys.executable, "-c", "import robin_pin"], env=env, capture_output=True, text=True
     )
     assert result.returncode == 0, result.stderr
     assert planted.exists()
-    after = {p: p.stat().st_mtime_ns for p in site.rglob("*") if "__pycache__" not in p.parts}
-    assert after == before
+    assert files() == before
 
 
 def test_a_read_only_install_without_a_writable_home_works(tmp_path):
     """The package and HOME on read-only bind mounts (a user namespace: no real root
-    needed), no NUMBA_CACHE_DIR: import, load and a step work (kernels compiled uncached)."""
+    needed): import, load and a step work (the core is compiled at install, nothing is
+    written at run time)."""
     import shutil
 
     if shutil.which("unshare") is None:

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import argparse
 import errno
-import importlib.util
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -21,10 +21,14 @@ from pathlib import Path
 import pytest
 from short_scenario import SHORT_SCENARIO
 
+from robin_pin import __main__ as robin_pin_command
 from robin_pin import output
 from robin_pin.checks import LENGTH
 from robin_pin.exceptions import OutputError, RobinError
 from robin_pin.jog import JogController
+from robin_pin.programs import clearance as clearance_program
+from robin_pin.programs import jog as jog_program
+from robin_pin.programs import weld as weld_program
 from robin_pin.runs import RunInterrupted, run_scenario
 from robin_pin.scenario import load_scenario, read_scenario_file, shipped_scenarios
 
@@ -32,6 +36,8 @@ ROOT = Path(__file__).resolve().parents[1]
 JOG = ROOT / "scripts" / "jog_demo.py"
 WELD = ROOT / "scripts" / "inspect_weld.py"
 CLEARANCE = ROOT / "scripts" / "clearance_report.py"
+#: The program each script runs (the tests that need no process of their own call it).
+PROGRAMS = {JOG: jog_program, WELD: weld_program, CLEARANCE: clearance_program}
 ROOT_USER = hasattr(os, "geteuid") and os.geteuid() == 0
 
 SCENARIO = SHORT_SCENARIO
@@ -213,14 +219,6 @@ def test_results_are_kept_without_force_and_a_planted_symlink_is_replaced(
 # -- a result that cannot be written: the others first, then one line --------------------
 
 
-def _module(script: Path):
-    spec = importlib.util.spec_from_file_location(script.stem, script)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
-
-
 def _failing_write(real, name: str):
     """``write_atomic`` failing for the file called ``name`` as a full disk does."""
 
@@ -236,7 +234,7 @@ def test_a_failed_write_keeps_the_other_results_then_one_line(
     tmp_path, scenario, monkeypatch, capsys
 ):
     (tmp_path / "welds.toml").write_text(WELD_SCENARIO + seam("first") + seam("second"))
-    weld = _module(WELD)
+    weld = PROGRAMS[WELD]
     monkeypatch.setattr(
         weld, "write_atomic", _failing_write(weld.write_atomic, "first_report.json")
     )
@@ -259,7 +257,7 @@ def test_a_failed_write_keeps_the_other_results_then_one_line(
     }
     assert set(os.listdir(out)) == written
 
-    demo = _module(JOG)
+    demo = PROGRAMS[JOG]
     monkeypatch.setattr(demo, "write_atomic", _failing_write(demo.write_atomic, "summary.txt"))
     out = tmp_path / "demo"
     argv = ["--no-viewer", "--script", "--scenario", str(scenario), "--out", str(out)]
@@ -388,11 +386,10 @@ def test_every_path_flag_too_long_nul_or_through_a_file_is_one_line(tmp_path, sc
         (WELD, [*welds, "--out", tmp_path / "out", "--weld", long], "long weld"),
         (WELD, [*welds, "--out", tmp_path / "out", "--weld", "w\x00"], "nul weld"),
     ]
-    modules = {script: _module(script) for script in (JOG, CLEARANCE, WELD)}
     for script, argv, name in cases:
         if script is JOG and "--scenario" not in argv:
             argv = ["--scenario", scenario, *argv]
-        status, out, err = _status(modules[script], argv, capsys)
+        status, out, err = _status(PROGRAMS[script], argv, capsys)
         shown = (script.name, name, argv[-1])
         assert status == 2 and "Traceback" not in err, (*shown, status, err)
         assert len(err.splitlines()) == 1 and err.startswith(f"{script.name}: error: "), err
@@ -533,7 +530,7 @@ def test_help_lists_only_the_scenarios_each_program_takes(scenario, capsys):
     jog = [name for name in shipped_scenarios() if name not in welds]
     assert welds and jog
     for script, names in ((JOG, jog), (CLEARANCE, jog), (WELD, welds)):
-        module = _module(script)
+        module = PROGRAMS[script]
         status, out, _ = _status(module, ["--help"], capsys)
         text = " ".join(out.split())
         assert status == 0 and f"({', '.join(names)})" in text, (script.name, text)
@@ -543,6 +540,47 @@ def test_help_lists_only_the_scenarios_each_program_takes(scenario, capsys):
                 argv = ["--scenario", name] + (["--no-viewer", "--script"] if script is JOG else [])
                 status, out, err = _status(module, argv, capsys)
                 assert status == 2 and "inspect_weld.py" in err and out == "", err
+
+
+# -- robin-pin jog | weld | clearance: the same programs -------------------------------------
+
+
+def _options(text: str) -> set[str]:
+    return set(re.findall(r"--[a-z][a-z-]*", text))
+
+
+@pytest.mark.parametrize(
+    ("command", "script"), [("jog", JOG), ("weld", WELD), ("clearance", CLEARANCE)]
+)
+def test_robin_pin_runs_each_program_with_its_options(command, script, tmp_path, capsys):
+    program = PROGRAMS[script]
+    status, out, _ = _status(program, ["--help"], capsys)
+    assert status == 0 and out.startswith(f"usage: {script.name} ")
+    status, via, _ = _status(robin_pin_command, [command, "--help"], capsys)
+    assert status == 0 and via.startswith(f"usage: robin-pin {command} ")
+    assert _options(via) == _options(out) and len(_options(out)) >= 4
+    argv = [command, "--scenario", "no_such_scenario", "--out", tmp_path]
+    argv += ["--script", "--no-viewer"] if script is JOG else []
+    status, out, err = _status(robin_pin_command, argv, capsys)
+    assert status == 2 and out == "", (status, out)
+    (line,) = err.splitlines()
+    assert line.startswith(f"robin-pin {command}: error: ") and "no_such_scenario" in line
+
+
+def test_python_m_robin_pin_runs_a_program(tmp_path):
+    argv = ["clearance", "--scenario", "seed", "--pipe-length", "0"]
+    result = subprocess.run(
+        [sys.executable, "-m", "robin_pin", *argv],
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=tmp_path,
+    )
+    assert result.returncode == 2 and result.stdout == "", result.stderr
+    assert result.stderr.startswith("python -m robin_pin clearance: error: "), result.stderr
+    assert "--pipe-length" in result.stderr
+    assert len(result.stderr.splitlines()) == 1
 
 
 # -- robin_pin.output ------------------------------------------------------------------------

@@ -35,8 +35,7 @@ import zmq
 
 import robin_pin
 from robin_pin import keyboard as kb
-from robin_pin import viewer as viewer_module
-from robin_pin.viewer import MeshcatServer, RobinViewer, ViewerError
+from robin_pin.viewer import MeshcatServer, RobinViewer, ViewerError, channel, process
 
 R = robin_pin.default_parameters()["pipe_radius"]
 ROOT = Path(__file__).resolve().parents[1]
@@ -375,13 +374,13 @@ def test_a_headless_script_goes_on_when_the_view_is_gone_said_once(short, killed
 
 
 def _find_server(pid: int) -> int:
-    """The MeshCat server child of process ``pid`` (a python -c child)."""
+    """The MeshCat server child of process ``pid`` (running the server's program)."""
     for child in _children(pid):
         try:
             command = Path(f"/proc/{child}/cmdline").read_bytes()
         except FileNotFoundError:
             continue
-        if b"LoopbackBridge" in command:
+        if str(process.SERVER_PROGRAM).encode() in command.split(b"\0"):
             return child
     raise AssertionError(f"no server child of {pid}")
 
@@ -578,7 +577,7 @@ def test_pages_that_never_read_are_closed_and_the_view_goes_on(full_robot, monke
     are closed at once), those fall behind and are closed after PAGE_STALE s; the server's
     memory stays bounded and it keeps answering the JOG (it wrote every frame to every page
     before, a few frames a second); resetting all of them then does not end the view."""
-    monkeypatch.setattr(viewer_module, "PAGE_STALE", 2.0, raising=False)
+    monkeypatch.setattr(process, "PAGE_STALE", 2.0)
     with RobinViewer(full_robot, R, verbose=False) as viewer:
         port, pid = _web_port(viewer), viewer.server.pid
         rss_before = _rss_mb(pid)
@@ -598,7 +597,7 @@ def test_pages_that_never_read_are_closed_and_the_view_goes_on(full_robot, monke
                 assert answers[-1] is not None, f"page {i} still open"
             served = sum(a.startswith(b"HTTP/1.1 101") for a in answers)
             refused = sum(a.startswith(b"HTTP/1.1 503") for a in answers)
-            assert served <= viewer_module.MAX_PAGES and served + refused == 300
+            assert served <= process.MAX_PAGES and served + refused == 300
             for page in pages:
                 _reset(page)
             pages = []
@@ -619,7 +618,7 @@ def test_a_page_that_falls_behind_gets_the_whole_scene_when_it_reads_again(full_
     """A page that stops reading misses frames (the server holds at most PAGE_LAG for it)
     and, once it has read all it was sent, gets the whole scene again: it ends up with the
     current state, and is not closed while it is behind for less than PAGE_STALE s."""
-    monkeypatch.setattr(viewer_module, "PAGE_STALE", 30.0, raising=False)
+    monkeypatch.setattr(process, "PAGE_STALE", 30.0)
     with RobinViewer(full_robot, R, verbose=False) as viewer:
         page = _open_page(_web_port(viewer), receive_buffer=4096)
         jog = _Jog(viewer, full_robot)
@@ -703,13 +702,13 @@ def test_peers_without_the_key_cannot_make_the_server_take_big_messages(full_rob
 def test_an_animation_longer_than_the_message_cap_is_sent_in_chunks(full_robot):
     """The largest message the viewer sends, a long run's animation, goes in chunks under
     the server's part cap (MAX_MESSAGE, which keeps out big foreign messages)."""
-    assert viewer_module.CHUNK < viewer_module.MAX_MESSAGE <= 16 << 20
+    assert channel.CHUNK < process.MAX_MESSAGE <= 16 << 20
     steps = 1000  # ~6 MB of keyframes: 3 x MAX_MESSAGE
     trajectory = [_moved(full_robot, k % 100) for k in range(steps)]
     with RobinViewer(full_robot, R, verbose=False) as viewer:
         assert viewer.animate(trajectory, 0.05) == steps
         html = viewer.static_html()
-        assert len(html) > 3 * viewer_module.MAX_MESSAGE
+        assert len(html) > 3 * process.MAX_MESSAGE
         viewer.display(full_robot.q0)
         assert viewer.error is None
 
@@ -771,7 +770,7 @@ def test_a_sender_thread_that_fails_ends_the_view(full_robot, monkeypatch):
         def broken(frame):
             raise MemoryError("no memory for the request")
 
-        monkeypatch.setattr(viewer_module, "_batch", broken)
+        monkeypatch.setattr(channel, "_batch", broken)
         viewer.display(_moved(full_robot, 1))
         assert _wait(lambda: viewer.error is not None, 1.5)
         assert "MemoryError" in str(viewer.error)

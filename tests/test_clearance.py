@@ -3,10 +3,7 @@ computations, the exclusion list, bad input, and the report script."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import coal
 import numpy as np
@@ -22,9 +19,9 @@ from robin_pin.clearance import (
     Inlet,
     inlet_placement,
 )
+from robin_pin.programs import clearance as report_program
 
 R = 0.203
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "clearance_report.py"
 
 
 # -- independent references ------------------------------------------------------------------
@@ -368,20 +365,11 @@ def test_model_bad_input(full_robot, environment):
         model.distances(full_robot.q0).closest_to("nothing")
 
 
-# -- the report script -----------------------------------------------------------------------------
-
-
-def _script():
-    spec = importlib.util.spec_from_file_location("clearance_report", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
+# -- the report program ----------------------------------------------------------------------------
 
 
 def test_report_script_on_seed(tmp_path, capsys):
-    script = _script()
-    assert script.main(["--scenario", "seed", "--out", str(tmp_path)]) == 0
+    assert report_program.main(["--scenario", "seed", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "smallest 3D clearance" in out and "inlet_1" in out
     for name in ("trajectory.csv", "clearance.csv", "report.txt"):
@@ -402,7 +390,7 @@ def test_report_script_on_seed(tmp_path, capsys):
 )
 def test_report_script_bad_input(argv, message, capsys):
     with pytest.raises(SystemExit) as exit_info:
-        _script().main(argv)
+        report_program.main(argv)
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
 
@@ -411,7 +399,7 @@ def test_report_script_out_is_a_file(tmp_path, capsys):
     file = tmp_path / "taken"
     file.write_text("")
     with pytest.raises(SystemExit) as exit_info:
-        _script().main(["--scenario", "seed", "--out", str(file)])
+        report_program.main(["--scenario", "seed", "--out", str(file)])
     assert exit_info.value.code == 2
     assert "not a folder" in capsys.readouterr().err
 

@@ -254,31 +254,6 @@ def test_the_controllers_limits_and_objective_are_read_only(full_robot):
             setattr(controller, name, getattr(controller, name))
 
 
-def test_cached_kernels_are_dropped_when_any_source_changes(tmp_path, monkeypatch):
-    from robin_pin import kernel_cache
-
-    (tmp_path / "solver.py").write_text("x = 1\n")
-    cache = tmp_path / "__pycache__"
-    monkeypatch.setattr(kernel_cache, "PACKAGE", tmp_path)
-    monkeypatch.setattr(kernel_cache, "CACHE", cache)
-    monkeypatch.setattr(kernel_cache, "STAMP", cache / "stamp")
-
-    def compiled():  # what numba leaves next to the sources
-        cache.mkdir(exist_ok=True)
-        for name in ("jog._step-1.py311.nbi", "jog._step-1.py311.1.nbc"):
-            (cache / name).write_bytes(b"\0")
-
-    compiled()
-    assert kernel_cache.drop_stale_kernels()  # no stamp yet: compiled from unknown sources
-    assert not list(cache.glob("*.nb?"))
-    compiled()
-    assert not kernel_cache.drop_stale_kernels()  # the same sources: kept
-    assert len(list(cache.glob("*.nb?"))) == 2
-    (tmp_path / "solver.py").write_text("x = 2\n")  # a callee edited in another file
-    assert kernel_cache.drop_stale_kernels()
-    assert not list(cache.glob("*.nb?"))
-
-
 def test_an_extremal_point_on_the_pipe_axis_is_a_singularity_error(full_robot):
     # dh_1 (the rail's frame) lies on the pipe axis at every configuration
     controller = JogController(full_robot, RADIUS, points=("dh_4", "dh_1", "ee"))

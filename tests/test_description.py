@@ -2,19 +2,24 @@
 
 from __future__ import annotations
 
+import gc
 import io
+import os
 import subprocess
 import sys
 
 import numpy as np
 import pinocchio as pin
 import pytest
+import robin_description
+import xacro
 import yourdfpy
 from conftest import random_configuration, random_lengths
 from finite_difference import numerical_jacobian
 from reference import dh_forward
 
 import robin_pin
+from robin_pin import model as robin_model
 from robin_pin.kinematics import frame_jacobian_derivatives, frame_jacobians, frame_placements
 
 
@@ -215,3 +220,26 @@ def test_cli_rejects_bad_values():
     )
     assert result.returncode == 2
     assert "L3 = -1.0 is outside its range" in result.stderr
+
+
+def test_the_description_package_names_its_files():
+    """robin_description's constants, as in robot_descriptions: the folder and its xacro
+    files, which plain xacro expands (to the default full robot) as the loader does."""
+    assert os.path.isdir(os.path.join(robin_description.PACKAGE_PATH, "urdf"))
+    for path in (robin_description.XACRO_PATH, robin_description.SRDF_XACRO_PATH):
+        assert os.path.isfile(path) and path.startswith(robin_description.PACKAGE_PATH)
+    model = pin.buildModelFromXML(xacro.process_file(robin_description.XACRO_PATH).toxml())
+    assert model.nq == 13 and model.names[-1] == robin_pin.load().model.names[-1]
+
+
+def test_the_pipe_radius_a_robot_was_loaded_for_is_kept_beside_it():
+    robot = robin_pin.load(pipe_radius=0.25, L1=0.35)
+    assert robin_model.loaded_pipe_radius(robot) == 0.25
+    assert robin_model.loaded_pipe_radius(robin_pin.load()) == 0.203
+    assert not hasattr(robot, "pipe_radius")  # a plain RobotWrapper
+    for other in (robot.model, pin.RobotWrapper(robot.model), None, 3):
+        assert robin_model.loaded_pipe_radius(other) is None
+    count = len(robin_model._PIPE_RADII)
+    del robot
+    gc.collect()
+    assert len(robin_model._PIPE_RADII) < count  # not kept alive by the record

@@ -5,7 +5,6 @@ clearance recomputed by an independent ClearanceModel."""
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
 from pathlib import Path
 
@@ -25,6 +24,7 @@ from robin_pin.clearance import (
     Environment,
 )
 from robin_pin.jog import GuardReport
+from robin_pin.programs import jog as demo
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Slack [m] on the clearance kept: coal's accuracy (a few micrometres) plus the
@@ -348,15 +348,7 @@ def test_bad_model_and_defaults(seed, truth):
 # --------------------------------------------------------------------------- the demo
 
 
-@pytest.fixture(scope="module")
-def demo():
-    spec = importlib.util.spec_from_file_location("jog_demo", ROOT / "scripts" / "jog_demo.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_demo_guard_flag(demo, tmp_path, capsys, seed, guard_truth):
+def test_demo_guard_flag(tmp_path, capsys, seed, guard_truth):
     scenario = (ROOT / "robin_pin" / "scenarios" / "seed.toml").read_text()
     short = scenario.split("[[script]]")[0] + (
         "[[script]]\nduration = 0.4\nxdot = [0.0, 0.0, -0.01, 0.0]\n"  # the probe down

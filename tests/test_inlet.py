@@ -18,8 +18,8 @@ from robin_pin import inlet
 from robin_pin import objective as objective_module
 from robin_pin.clearance import Environment, Inlet
 from robin_pin.developed_view import point_coordinates, point_gradient, wrap_l
-from robin_pin.jog import EXTREMAL_FRAMES
 from robin_pin.kinematics import frame_jacobians, frame_placements
+from robin_pin.model import EXTREMAL_FRAMES
 
 R = 0.203
 CASES = [(0.1, 0.0, 0.0), (0.6, 0.1, 0.62), (1.0, -0.17, 0.3), (0.6, 0.6, 0.0)]

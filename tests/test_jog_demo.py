@@ -7,7 +7,6 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
-import importlib.util
 import re
 import subprocess
 import sys
@@ -30,6 +29,7 @@ from robin_pin.keyboard import (
     ScriptPlayer,
     parse_status,
 )
+from robin_pin.programs import jog as demo
 from robin_pin.runs import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,14 +40,6 @@ SCRIPT = ROOT / "scripts" / "jog_demo.py"
 def seed():
     scenario = robin_pin.load_scenario("seed")
     return scenario, scenario.load_robot()
-
-
-@pytest.fixture(scope="module")
-def demo():
-    spec = importlib.util.spec_from_file_location("jog_demo", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 # --------------------------------------------------------------------------- no terminal
@@ -266,7 +258,7 @@ def test_script_player_gives_run_scenario(tmp_path):
 # --------------------------------------------------------------------------- command line
 
 
-def test_bad_flags_exit_non_zero_naming_the_value(demo, capsys, tmp_path):
+def test_bad_flags_exit_non_zero_naming_the_value(capsys, tmp_path):
     for argv, text in (
         (["--key-timeout", "abc"], "'abc'"),
         (["--key-delay", "-1"], "'-1'"),

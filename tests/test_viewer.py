@@ -192,26 +192,26 @@ def test_display_returns_the_objective_terms(full_robot):
             q = full_robot.q0.copy()
             q[0] += 0.1 * k
             viewer.display(q)
-        assert len(viewer._trail) == 3  # bounded
+        assert len(viewer._scene.trail) == 3  # bounded
         html = viewer.static_html()
     assert html.startswith("<!DOCTYPE html>") and "MeshCat.Viewer" in html
     assert "<script src" not in html and "<link" not in html  # self-contained
 
 
 def test_no_heading_arrow_when_the_probe_axis_is_radial(full_robot, monkeypatch):
-    import robin_pin.viewer as viewer_module
+    import robin_pin.viewer.scene as scene_module
 
     def radial(placement, radius, previous_l=None):
         raise robin_pin.SingularityError("radial z axis")
 
     with RobinViewer(full_robot, R, verbose=False) as viewer:
-        assert viewer._heading_visible
-        monkeypatch.setattr(viewer_module, "developed_view", radial)
+        assert viewer._scene.heading_visible
+        monkeypatch.setattr(scene_module, "developed_view", radial)
         viewer.display(full_robot.q0)  # draws the probe without its arrow, does not raise
-        assert not viewer._heading_visible
+        assert not viewer._scene.heading_visible
         monkeypatch.undo()
         viewer.display(full_robot.q0)
-        assert viewer._heading_visible
+        assert viewer._scene.heading_visible
 
 
 def _scene(html: str) -> list[dict]:
@@ -248,7 +248,7 @@ def test_a_busy_server_gets_the_newest_frame_and_display_does_not_wait(full_robo
         assert viewer.frames_dropped >= 8
         html = viewer.static_html()  # sends what is pending first
         assert viewer.error is None
-        expected = viewer._state(q)["probe_pose"]
+        expected = viewer._scene.state(q)["probe_pose"]
     probe = [
         c
         for c in _scene(html)

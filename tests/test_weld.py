@@ -5,10 +5,8 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +14,7 @@ from reference import developed_view_reference, dh_forward
 
 import robin_pin
 from robin_pin.exceptions import ParameterError, ScenarioError
+from robin_pin.programs import weld as weld_program
 from robin_pin.safety import SafetySettings
 from robin_pin.weld import (
     STATES,
@@ -36,7 +35,6 @@ from robin_pin.weld import (
 R = 0.203
 POSITION_TOLERANCE = 1e-4  # m, the target on l, z, h
 HEADING_TOLERANCE = math.radians(0.5)
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "inspect_weld.py"
 #: Extremal points of the objective (D-H frame indices) and the probe, for the replay.
 REPLAY_FRAMES = (4, 6, 8, 10, 13)
 
@@ -418,11 +416,8 @@ def test_bad_weld_parameters_raise_parameter_errors():
         Weld("w", CircumferentialWeld(0.2), approach=((0.1,),))
 
 
-# -- the script ------------------------------------------------------------------------------
+# -- the program ------------------------------------------------------------------------------
 def test_script_writes_trajectory_report_and_plot(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location("inspect_weld", SCRIPT)
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
     scenario = write(
         tmp_path,
         '[[welds]]\nname = "short"\nkind = "longitudinal"\nl = 0.10\nz_start = 0.47\n'
@@ -430,7 +425,7 @@ def test_script_writes_trajectory_report_and_plot(tmp_path, capsys):
         '[[welds]]\nname = "other"\nkind = "circumferential"\nz = -0.2\n',
     )
     out = tmp_path / "out"
-    status = script.main(["--scenario", str(scenario), "--out", str(out), "--weld", "short"])
+    status = weld_program.main(["--scenario", str(scenario), "--out", str(out), "--weld", "short"])
     assert status == 1  # part of the weld is blocked by inlet 1: not every target met
     for suffix in ("_trajectory.csv", "_report.json", "_developed_view.png", "_developed_view.svg"):
         assert (out / f"short{suffix}").stat().st_size > 0
@@ -440,5 +435,5 @@ def test_script_writes_trajectory_report_and_plot(tmp_path, capsys):
     assert report["coverage"]["blocked_inlet_fraction"] > 0.2
     assert "blocked_inlet" in capsys.readouterr().out
     with pytest.raises(SystemExit) as info:
-        script.main(["--scenario", str(scenario), "--out", str(out), "--weld", "nope"])
+        weld_program.main(["--scenario", str(scenario), "--out", str(out), "--weld", "nope"])
     assert info.value.code == 2

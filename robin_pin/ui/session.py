@@ -10,7 +10,6 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from robin_pin.description import load
 from robin_pin.exceptions import ParameterError, ScenarioError
 from robin_pin.jog import (
     Guard,
@@ -19,6 +18,7 @@ from robin_pin.jog import (
     alternative_controller,
     conventional_controller,
 )
+from robin_pin.model import load
 from robin_pin.runs import (
     Run,
     commanded_states,

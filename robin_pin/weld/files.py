@@ -4,7 +4,6 @@ written as CSV (:func:`write_trajectory`)."""
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -23,7 +22,7 @@ from robin_pin.checks import (
 )
 from robin_pin.exceptions import ParameterError, RobinError, ScenarioError
 from robin_pin.objective import CircularObstacle
-from robin_pin.output import atomic_open
+from robin_pin.output import write_rows
 from robin_pin.scenario import parse_scenario, read_scenario_file, show, typed
 from robin_pin.weld.bounds import (
     HEADING_TOLERANCE_DEG,
@@ -52,43 +51,35 @@ def write_trajectory(inspection: Inspection, path: str | Path) -> None:
     (startup / inspect / transit), path parameter ``s`` [m], the joint positions [rad]
     and velocities [rad/s] (applied until the next row), the planned probe pose
     ``l_d, z_d, h_d, alpha_d`` and the achieved ``l, z, h, alpha`` [m, rad] (l unwrapped),
-    and the developed-view ``clearance`` [m] of the chain."""
+    and the developed-view ``clearance`` [m] of the chain; written atomically
+    (:func:`robin_pin.output.write_rows`)."""
     tr = inspection.tracking
     names = inspection.joint_names
-    with atomic_open(path, "w", newline="", encoding="utf-8") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(
-            [
-                "time",
-                "phase",
-                "s",
-                *names,
-                *(f"{n}_velocity" for n in names),
-                "l_d",
-                "z_d",
-                "h_d",
-                "alpha_d",
-                "l",
-                "z",
-                "h",
-                "alpha",
-                "clearance",
-            ]
-        )
-        clearance = inspection.clearances.minimum
-        for i in range(len(tr.times)):
-            writer.writerow(
-                [
-                    repr(float(tr.times[i])),
-                    PHASES[int(tr.phase[i])],
-                    repr(float(tr.s[i])),
-                    *map(repr, map(float, tr.q[i])),
-                    *map(repr, map(float, tr.qdot[i])),
-                    *map(repr, map(float, tr.target[i])),
-                    *map(repr, map(float, tr.achieved[i])),
-                    repr(float(clearance[i])),
-                ]
-            )
+    header = [
+        "time",
+        "phase",
+        "s",
+        *names,
+        *(f"{n}_velocity" for n in names),
+        *("l_d", "z_d", "h_d", "alpha_d"),
+        *("l", "z", "h", "alpha"),
+        "clearance",
+    ]
+    clearance = inspection.clearances.minimum
+    rows = (
+        [
+            tr.times[i],
+            PHASES[int(tr.phase[i])],
+            tr.s[i],
+            *tr.q[i],
+            *tr.qdot[i],
+            *tr.target[i],
+            *tr.achieved[i],
+            clearance[i],
+        ]
+        for i in range(len(tr.times))
+    )
+    write_rows(path, header, rows)
 
 
 #: Keys of a ``[[welds]]`` table and their TOML types.
