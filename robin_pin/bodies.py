@@ -113,14 +113,15 @@ def _group(link: str) -> int:
 def _rail(geometries: list[pin.GeometryObject]) -> Rail:
     """The torus that encloses the rail ring's boxes (dh_0 hangs on the universe joint, so
     their placements are in frame 0)."""
-    corners, centres = [], []
+    corner_list: list[np.ndarray] = []
+    centre_list: list[np.ndarray] = []
     signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3)
     for g in geometries:
         if not isinstance(g.geometry, coal.Box):
             raise ParameterError(f"rail geometry {g.name!r} must be a box")
-        corners += [g.placement.act(s * np.asarray(g.geometry.halfSide)) for s in signs]
-        centres.append(g.placement.translation)
-    corners, centres = np.array(corners), np.array(centres)
+        corner_list += [g.placement.act(s * np.asarray(g.geometry.halfSide)) for s in signs]
+        centre_list.append(g.placement.translation)
+    corners, centres = np.array(corner_list), np.array(centre_list)
     radius = float(np.mean(np.hypot(centres[:, 0], centres[:, 1])))
     z = float(np.mean(centres[:, 2]))
     rho = np.hypot(corners[:, 0], corners[:, 1])

@@ -41,6 +41,7 @@ import math
 import types
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 import coal
 import numpy as np
@@ -193,7 +194,7 @@ class Environment:
         return tuple(o.name for o in self.objects)
 
     @classmethod
-    def from_scenario(cls, scenario, **options: object) -> Environment:
+    def from_scenario(cls, scenario, **options: Any) -> Environment:
         """The environment of a :class:`robin_pin.Scenario`: its pipe and an inlet for each
         obstacle circle (options: ``pipe_length``, ``inlet_height``)."""
         return cls(scenario.pipe_radius, scenario.obstacles, **options)
@@ -273,9 +274,10 @@ class Clearance:
         return (_clearance, tuple(dict(v) if isinstance(v, Mapping) else v for v in values))
 
 
-def _clearance(*values: object) -> Clearance:
+def _clearance(*values: Any) -> Clearance:
     """A :class:`Clearance` of the field values of another, its mappings read-only."""
-    return Clearance(*(types.MappingProxyType(v) if isinstance(v, dict) else v for v in values))
+    fields_: list[Any] = [types.MappingProxyType(v) if isinstance(v, dict) else v for v in values]
+    return Clearance(*fields_)
 
 
 @dataclass(frozen=True)

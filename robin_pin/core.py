@@ -21,7 +21,7 @@ class CoreError(RobinError, ImportError):
 _REBUILD = "reinstall robin_pin with this pin (pip install --force-reinstall --no-deps <robin_pin>)"
 
 try:
-    from robin_pin import _core
+    import robin_pin._core as _core
 except ImportError as error:  # not built, or built against another libpinocchio
     raise CoreError(
         f"robin_pin's compiled core (robin_pin._core) does not load with pin "

@@ -196,7 +196,7 @@ def frame_terms(
     x, y, oz = float(origin[0]), float(origin[1]), float(origin[2])
     with_axis = axis is not None
     heading = with_axis and alpha
-    zx, zy, s = (float(axis[0]), float(axis[1]), float(axis[2])) if with_axis else (0.0,) * 3
+    zx, zy, s = (float(axis[0]), float(axis[1]), float(axis[2])) if axis is not None else (0.0,) * 3
     f, m = np.zeros(5), np.zeros((5, 6))
     status = frame_kernel(x, y, oz, zx, zy, s, radius, heading, with_axis, rows, f, m)
     if status == ON_AXIS:

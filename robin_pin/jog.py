@@ -29,9 +29,10 @@ import math
 import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
 
 from robin_pin.bodies import PROBE_LINK
@@ -203,6 +204,9 @@ class _Real:
 
 class _Switch(_Real):
     """A bool setting of the controller, checked whenever it is set."""
+
+    def __get__(self, controller: object, owner: type | None = None) -> bool:
+        return getattr(controller, self.slot)
 
     def __set__(self, controller: object, value: object) -> None:
         if not isinstance(value, bool | np.bool_):
@@ -384,7 +388,7 @@ class JogController:
         self._read = [self.data.oMf[i] for i in read]
         live = placement_table(self.data)  # None: copy the placements one by one
         self._copied = live is None
-        self._table = np.zeros((len(read), 12)) if self._copied else live
+        self._table = np.zeros((len(read), 12)) if live is None else live
         self._rows = np.array(range(len(read)) if self._copied else read, dtype=int)
         self._support = support_mask(model, read)
         self._first_point = len(self._frame_ids)  # the points' first row in _rows
@@ -428,7 +432,8 @@ class JogController:
         self._kept = (np.zeros(m), np.zeros(m), np.zeros(m, dtype=bool))
         work = (np.zeros((m, n)), np.zeros(n, bool), np.zeros(n, bool), np.zeros((m, m)))
         self._work = (*work, np.zeros(m), np.zeros(n))
-        self._static_step = self._static_correction = ()
+        self._static_step: tuple = ()
+        self._static_correction: tuple = ()
         if self._stack is not None:
             # the arguments of the compiled kernels that stay the same objects from step to
             # step (data.J and the placement table are views that follow each kinematics pass)
@@ -522,8 +527,8 @@ class JogController:
         self._jogged[:] = False
 
     # -- kinematics ----------------------------------------------------------------------
-    def _check_q(self, q: object) -> np.ndarray:
-        q = check_vector(q, self.model.nq, "q")
+    def _check_q(self, values: object) -> np.ndarray:
+        q = check_vector(values, self.model.nq, "q")
         below, above = q < self.lower, q > self.upper
         if below.any() or above.any():
             outside = np.flatnonzero(
@@ -676,6 +681,7 @@ class JogController:
         self._last_q, self._last_qdot, self._last_x = saved.last_q, saved.last_qdot, saved.last_x
         self._jogged = saved.jogged
         if saved.safety is not None:
+            assert self._safety is not None  # saved.safety is its state
             self._safety.restore(saved.safety)
 
     def _step(self, q, xdot, dt, target) -> JogStep:
@@ -730,6 +736,7 @@ class JogController:
                 qdot = qdot * report.scale
                 q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)
         if safety is not None:
+            assert self._safety is not None  # safety is its report
             qdot, shortened = self._safety.limit_acceleration(
                 qdot, previous_qdot, dt, jac, solution.free, self._vlimit
             )
@@ -799,7 +806,7 @@ class JogController:
         xdot = np.where(limited, np.clip(xdot, np.minimum(low, 0.0), np.maximum(high, 0.0)), xdot)
         return xdot, tuple(self.labels[i] for i in np.flatnonzero(limited))
 
-    def command(self, values: object, name: str = "xdot") -> np.ndarray:
+    def command(self, values: npt.ArrayLike, name: str = "xdot") -> np.ndarray:
         """A command, target or state (dim,) of this controller as a float vector (a
         ConfigurationError naming ``name`` otherwise); for the default task (l, z, h, alpha,
         tilt) the report's four coordinates are taken too, with tilt rate 0 (a command:
@@ -1061,8 +1068,8 @@ class _Saved(NamedTuple):
     """The state of a :class:`JogController` that a step changes (see ``_save``)."""
 
     kept: tuple[np.ndarray, ...]
-    reference: object
-    previous: object
+    reference: np.ndarray | list[np.ndarray] | None
+    previous: np.ndarray | list[np.ndarray] | None
     last_q: np.ndarray | None
     last_qdot: np.ndarray | None
     last_x: np.ndarray | None
@@ -1100,7 +1107,7 @@ def _refuse_options(preset: str, options: dict, own: tuple[str, ...]) -> None:
 
 
 def conventional_controller(
-    robot: pin.RobotWrapper | pin.Model, pipe_radius: float, **options: object
+    robot: pin.RobotWrapper | pin.Model, pipe_radius: float, **options: Any
 ) -> JogController:
     """The 7-DoF conventional part (report section 1): l, z, h of O7 and the heading alpha of
     its last link (z_6), plus the heights h of O3 and O5; q7 is left out (locked).
@@ -1121,7 +1128,7 @@ def conventional_controller(
 
 
 def alternative_controller(
-    robot: pin.RobotWrapper | pin.Model, frame: str = "ee", **options: object
+    robot: pin.RobotWrapper | pin.Model, frame: str = "ee", **options: Any
 ) -> JogController:
     """The 6-DoF alternative part alone (report section 2): 5-DoF JOG of the tool position
     and its x_6 direction in the moving frame F_f (eq. 7-10), minimal-norm joint velocities

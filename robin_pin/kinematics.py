@@ -10,6 +10,7 @@ import ctypes
 from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
 
 from robin_pin.checks import real_array
@@ -38,7 +39,7 @@ def check_vector(values: object, size: int, name: str = "q") -> np.ndarray:
     return array
 
 
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def cross(a: npt.ArrayLike, b: npt.ArrayLike) -> np.ndarray:
     """a x b over the last axis, broadcast (np.cross costs ~15 us a call under numpy 2)."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     return np.stack(
@@ -120,9 +121,9 @@ def placement_table(data: pin.Data) -> np.ndarray | None:
         return None
     width = stride // 8
     buffer = (ctypes.c_double * (width * (count - 1) + 12)).from_address(start)
-    table = np.lib.stride_tricks.as_strided(
-        np.frombuffer(buffer, dtype=float), shape=(count, 12), strides=(stride, 8)
-    )
+    # numpy's stubs do not list ctypes arrays among the buffers frombuffer takes
+    flat = np.frombuffer(buffer, dtype=float)  # type: ignore[call-overload]
+    table = np.lib.stride_tricks.as_strided(flat, shape=(count, 12), strides=(stride, 8))
     for i in range(count):  # the same numbers as the placements
         m = placements[i]
         if not (

@@ -151,7 +151,7 @@ def _mappings(variant: str, params: dict[str, object]) -> tuple[tuple[str, str],
                 raise ParameterError("cells does not apply to the conventional variant")
             if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
                 raise ParameterError(f"cells must be an integer >= 1, got {value!r}")
-            if value > MAX_CELLS:
+            if value > MAX_CELLS:  # type: ignore[operator]  # numbers.Integral has no __gt__
                 raise ParameterError(f"cells must be at most {MAX_CELLS}, got {value!r}")
             values["cells"] = int(value)
         else:

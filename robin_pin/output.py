@@ -34,7 +34,7 @@ import tempfile
 import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import IO, NoReturn
+from typing import IO, NoReturn, SupportsFloat
 
 from robin_pin.checks import Range, real
 from robin_pin.exceptions import OutputError, ParameterError, RobinError
@@ -338,7 +338,7 @@ def write_atomic(path: str | os.PathLike, content: str | bytes) -> Path:
 
 
 def write_rows(
-    path: str | os.PathLike, header: Sequence[str], rows: Iterable[Iterable[object]]
+    path: str | os.PathLike, header: Sequence[str], rows: Iterable[Iterable[str | SupportsFloat]]
 ) -> Path:
     """Write a CSV file to ``path`` atomically (:func:`atomic_open`): the ``header`` row, then
     ``rows``; a text cell is written as it is, any other cell is a number written as
@@ -554,7 +554,7 @@ def number_flag(
 
     def parse(text: str) -> float:
         try:
-            value = float(text)
+            value: float | None = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"not {what}: {text!r}") from None
         try:

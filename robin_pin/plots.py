@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -135,11 +136,11 @@ def developed_view_figure(
 
     chosen = _instants(run.times, instants)
     cmap = colormaps[ARM_COLOURS]
-    z_all = [probe_lz[:, 1]]
+    z_parts = [probe_lz[:, 1]]
     for rank, k in enumerate(chosen):
         colour = cmap(0.45 + 0.5 * rank / max(len(chosen) - 1, 1))
         lz, p_lz, alpha = arm_projection(model, run.q[k], radius, points, probe, data)
-        z_all.append(lz[:, 1])
+        z_parts.append(lz[:, 1])
         # each link drawn from its start, the short way round the pipe
         ends = lz[:-1] + np.column_stack([wrap_l(np.diff(lz[:, 0]), radius), np.diff(lz[:, 1])])
         for start, end in zip(lz[:-1], ends, strict=True):
@@ -184,9 +185,9 @@ def developed_view_figure(
                         label="obstacle + margin" if j == 0 and shift == 0.0 else None,
                     )
                 )
-        z_all.append(np.array([obstacle.z - obstacle.radius, obstacle.z + obstacle.radius]))
+        z_parts.append(np.array([obstacle.z - obstacle.radius, obstacle.z + obstacle.radius]))
 
-    z_all = np.concatenate(z_all)
+    z_all = np.concatenate(z_parts)
     pad = 0.08
     bottom, top = float(z_all.min()) - pad, float(z_all.max()) + pad
     ax.set_xlim(-half, half)
@@ -194,8 +195,8 @@ def developed_view_figure(
     # the plot 70 % of the width (the legend beside it), its height to scale
     fig.set_size_inches(width, min(max(0.7 * width * (top - bottom) / (2 * half) + 1.0, 3.5), 12))
     ax.set_facecolor(SHEET)
-    for l in (-0.5 * half, 0.0, 0.5 * half):
-        ax.axvline(l, color="#b8c4b4", lw=0.6, zorder=1)
+    for grid_l in (-0.5 * half, 0.0, 0.5 * half):
+        ax.axvline(grid_l, color="#b8c4b4", lw=0.6, zorder=1)
     ax.set_aspect("equal")
     ax.set_xlabel("l: arc length round the pipe [m] (seam at ±πR)")
     ax.set_ylabel("z: along the pipe [m]")
@@ -295,7 +296,7 @@ def save_figure(fig: Figure, stem: str | Path, *, dpi: float | None = None) -> t
     stem = Path(stem)
     # the suffixes are added, not substituted: a stem may hold a dot ("weld_1.5_view")
     png, svg = stem.with_name(stem.name + ".png"), stem.with_name(stem.name + ".svg")
-    options = {} if dpi is None else {"dpi": dpi}
+    options: dict[str, Any] = {} if dpi is None else {"dpi": dpi}
     batch = Batch()
     for path, kind, metadata in ((svg, "svg", {"Date": None}), (png, "png", {"Software": None})):
 

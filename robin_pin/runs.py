@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -221,8 +222,13 @@ def run_scenario(
     commands = [
         segment.xdot for segment in scenario.script for _ in range(round(segment.duration / dt))
     ]
-    rows_q, rows_x, rows_obj, sigma, limited, rows_safety = [q], [], [], [], [], []
-    rows = (rows_x, rows_obj, sigma, limited, rows_safety)
+    rows_q = [q]
+    rows_x: list[np.ndarray] = []
+    rows_obj: list[tuple[float, float, float]] = []
+    sigma: list[float] = []
+    limited: list[bool] = []
+    rows_safety: list[tuple] = []
+    rows: tuple[list, list, list, list, list] = (rows_x, rows_obj, sigma, limited, rows_safety)
     try:
         for xdot in commands:
             step = controller.step(q, xdot, dt)
@@ -299,7 +305,7 @@ def load_jog_scenario(path: str | Path) -> Scenario:
     return parse_scenario(raw, source)
 
 
-def safety_columns(rows: list[tuple]) -> dict[str, object]:
+def safety_columns(rows: list[tuple]) -> dict[str, Any]:
     """The :class:`Run` fields ``clearance``, ``safety_scale``, ``safety_reason`` from the
     :func:`safety_row` of each instant."""
     return {

@@ -14,6 +14,7 @@ entries within 1e3 (:data:`DIRECTION`, normalised, not zero).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -30,7 +31,8 @@ def _vector3(name: str, value: object, within: Range) -> tuple[float, float, flo
     array = real_array(name, value)
     if array.shape != (3,) or not np.all(np.isfinite(array)):
         raise ParameterError(f"{name} must be 3 finite numbers, got {value!r}")
-    return tuple(real(f"{name}[{i}]", float(x), within=within) for i, x in enumerate(array))
+    values = tuple(real(f"{name}[{i}]", float(x), within=within) for i, x in enumerate(array))
+    return cast(tuple[float, float, float], values)  # 3 entries: the shape check above
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -34,7 +35,7 @@ START_MARGIN = 0.01
 _ITERATIONS = 60
 
 
-def is_default_robot(parameters: dict[str, object]) -> bool:
+def is_default_robot(parameters: dict[str, Any]) -> bool:
     """Whether the robot parameters (as for :func:`robin_pin.load`) give the robot that
     the SRDF's ``home`` was made for (default lengths and pipe radius)."""
     defaults = default_parameters()
@@ -92,7 +93,7 @@ def home_coordinates(cells: int = 3) -> tuple[float, ...]:
     return tuple(float(v) for v in developed_view(placement, default_parameters()["pipe_radius"]))
 
 
-def _template(parameters: dict[str, object]) -> np.ndarray:
+def _template(parameters: dict[str, Any]) -> np.ndarray:
     """:func:`home_coordinates` with z scaled to this robot's arm (L3 + L4) and h to its
     probe holder (L7)."""
     defaults = default_parameters()
@@ -143,7 +144,7 @@ def _solve(controller, q0, target, margins):
 
 
 def computed_start(
-    controller: JogController, parameters: dict[str, object], source: str = "start"
+    controller: JogController, parameters: dict[str, Any], source: str = "start"
 ) -> np.ndarray:
     """A start for a robot that is not the default one (module doc), checked in 3D; a
     ScenarioError when none is found."""
@@ -178,7 +179,7 @@ def computed_start(
 
 def start_for(
     controller: JogController,
-    parameters: dict[str, object],
+    parameters: dict[str, Any],
     start: str | Sequence[float] | np.ndarray,
     source: str = "start",
     variant: str = "full",

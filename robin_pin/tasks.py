@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Protocol
+from typing import Protocol, cast
 
 import numpy as np
 import pinocchio as pin
@@ -69,7 +69,7 @@ class DevelopedViewTask:
             raise ParameterError(
                 f"task coordinates {coords!r}: {bad[0]!r} is not one of {', '.join(COORDINATES)}"
             )
-        self.frames = (frame,)
+        self.frames: tuple[str, ...] = (frame,)
         self.radius = check_radius(radius)
         self.coordinates = coords
         self.labels = tuple(f"{frame}.{c}" for c in coords)
@@ -104,10 +104,10 @@ class DevelopedViewTask:
             raise SingularityError(f"task frame {self.frames[0]!r}: {error}") from None
         if self._in_order:
             size = len(self._rows)
-            state, rows = state[:size], (rows[:size] if with_rows else None)
+            state, rows = state[:size], (rows[:size] if rows is not None else None)
         else:
             state = state[self._rows]
-            rows = rows[self._rows] if with_rows else None
+            rows = rows[self._rows] if rows is not None else None
         if previous is not None and self._l is not None:
             l, period = float(state[self._l]), self._period
             state[self._l] = l + period * round((float(previous[self._l]) - l) / period)
@@ -130,9 +130,10 @@ def developed_view_arrays(
     is of another kind."""
     if not all(type(task) is DevelopedViewTask for task in tasks):
         return None
-    slots = [frames.index(task.frames[0]) for task in tasks for _ in task.coordinates]
-    kinds = [COORDINATES.index(c) for task in tasks for c in task.coordinates]
-    radii = [task.radius for task in tasks for _ in task.coordinates]
+    views = cast("Sequence[DevelopedViewTask]", tasks)
+    slots = [frames.index(task.frames[0]) for task in views for _ in task.coordinates]
+    kinds = [COORDINATES.index(c) for task in views for c in task.coordinates]
+    radii = [task.radius for task in views for _ in task.coordinates]
     return np.array(slots), np.array(kinds), np.array(radii, dtype=float)
 
 
@@ -177,7 +178,7 @@ class MovingFrameTask:
     def __init__(self, frame: str, axis: int = 0) -> None:
         if isinstance(axis, bool) or not isinstance(axis, int) or axis not in (0, 1, 2):
             raise ParameterError(f"axis must be 0, 1 or 2 (x, y, z of the frame), got {axis!r}")
-        self.frames = (frame,)
+        self.frames: tuple[str, ...] = (frame,)
         self.axis = axis
         self.labels = tuple(f"{frame}.{c}" for c in self.labels_template)
         self.degenerate = False

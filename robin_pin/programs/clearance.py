@@ -20,6 +20,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -327,10 +328,10 @@ def format_report(report: Report) -> str:
     ]
     if sc.obstacles:
         dv = min(float(np.min(run.point_clearance)), float(np.min(run.link_clearance)))
-        d3 = float(trace.inlet_distance.min())
+        d3_inlets = float(trace.inlet_distance.min())
         lines.append(
             f"inlets: the objective believed {1e3 * dv:.1f} mm (tool in the developed view "
-            f"{1e3 * float(report.dv_tool.min()):.1f} mm), the 3D truth is {1e3 * d3:.1f} mm"
+            f"{1e3 * float(report.dv_tool.min()):.1f} mm), the 3D truth is {1e3 * d3_inlets:.1f} mm"
         )
     return "\n".join(lines)
 
@@ -343,6 +344,7 @@ def _closest_link(report: Report, obstacle: str | None, t: int, *, inlets: bool 
         best = min(names, key=lambda n: c.per_obstacle[n])
         link, _ = c.closest_to(best)
         return f"{link} ({best})"
+    assert obstacle is not None  # named unless inlets
     link, _ = c.closest_to(obstacle)
     return link
 
@@ -363,10 +365,15 @@ def save_progress(progress: Progress, folder: Path) -> None:
     text); a failure is kept in ``progress.batch``."""
     trajectory, clearance, report_txt = (folder / name for name in OUT_FILES)
     run, trace, text = progress.run, progress.trace, progress.text
+    # each write is called only when it is ready (its results are not None)
     jobs = (
-        (trajectory, run is not None, lambda: write_csv(run, trajectory)),
-        (clearance, trace is not None, lambda: _write_clearance(run, trace, clearance)),
-        (report_txt, text is not None, lambda: write_atomic(report_txt, text + "\n")),
+        (trajectory, run is not None, lambda: write_csv(cast(Run, run), trajectory)),
+        (
+            clearance,
+            trace is not None,
+            lambda: _write_clearance(cast(Run, run), cast(ClearanceTrace, trace), clearance),
+        ),
+        (report_txt, text is not None, lambda: write_atomic(report_txt, cast(str, text) + "\n")),
     )
     for path, ready, write in jobs:
         if ready and path not in progress.tried:

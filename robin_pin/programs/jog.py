@@ -327,6 +327,7 @@ def _main(argv: list[str] | None, prog: str) -> int:
                     compare = kb.ScriptPlayer(scenario, robot, False, compare_guard).play()
             else:
                 keys = kb.Keyboard(key_delay=args.key_delay, key_timeout=args.key_timeout)
+                assert session is not None  # no script: the keyboard session
                 kb.run_keyboard(session, keys, viewer=viewer)
         except KeyboardInterrupt:
             interrupt_taken()
@@ -338,7 +339,11 @@ def _main(argv: list[str] | None, prog: str) -> int:
         except RobinError as error:
             status = 1
             _say(f"\n{prog}: error: {error_line(error)}; keeping what was run", file=sys.stderr)
-        run = player.run() if player is not None else session.run()
+        if player is not None:
+            run = player.run()
+        else:
+            assert session is not None  # no script: the keyboard session
+            run = session.run()
         text = _report(run, compare, scenario, player)
         if guard is not None:
             text += "\n" + _guard_report(run, guard, compare, compare_guard)

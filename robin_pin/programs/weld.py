@@ -132,7 +132,9 @@ def plot_inspection(inspection: Inspection, model: pin.Model, stem: Path) -> lis
     l, z, _ = line.at(cov.edges)
     segments = np.stack([np.column_stack([l[:-1], z[:-1]]), np.column_stack([l[1:], z[1:]])], 1)
     colours = [COLOURS[STATES[s]] for s in cov.state]
-    ax.add_collection(LineCollection(segments, colors=colours, linewidths=4, zorder=3))
+    # matplotlib's stubs take a sequence of segments, not an (N, 2, 2) array (which it accepts)
+    lines = LineCollection(segments, colors=colours, linewidths=4, zorder=3)  # type: ignore[arg-type]
+    ax.add_collection(lines)
     fractions = cov.fractions()
     for state in STATES:
         ax.plot([], [], color=COLOURS[state], lw=4, label=f"weld: {state} {fractions[state]:.1%}")

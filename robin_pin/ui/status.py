@@ -121,6 +121,7 @@ def _limits(step: JogStep | None, joint_offset: int) -> tuple[str, ...]:
     if step.damped:
         out.append("damp")
     if step.guarded:
+        assert step.guard is not None  # guarded: there is a guard report
         out.append("halt" if step.guard.scale == 0.0 else "guard")
     for name in step.limited_joints:
         index = name.removeprefix("joint_")

@@ -53,12 +53,12 @@ def keyframes(
                 colour = WARN_COLOUR if inside else POINT_COLOUR
                 sheet[f"links/{i}/<object>"].set_property("material.color", "color", rgb(colour))
             for j, hit in enumerate(state["obstacle_hit"]):
-                colour = rgb(WARN_COLOUR if hit else OBSTACLE_COLOUR)
+                obstacle_rgb = rgb(WARN_COLOUR if hit else OBSTACLE_COLOUR)
                 frame[f"robin/obstacles/{j}/circle/<object>"].set_property(
-                    "material.color", "color", colour
+                    "material.color", "color", obstacle_rgb
                 )
                 sheet[f"obstacles/{j}/ring/<object>"].set_property(
-                    "material.color", "color", colour
+                    "material.color", "color", obstacle_rgb
                 )
             sheet["probe"].set_transform(state["probe_pose"])
     return animation, trail

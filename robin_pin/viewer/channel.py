@@ -17,6 +17,7 @@ import select
 import threading
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import umsgpack
 import zmq
@@ -87,7 +88,7 @@ class Channel:
         self._thread.start()
 
     # -- the meshcat window interface
-    def send(self, command: object) -> None:
+    def send(self, command: Any) -> None:  # a meshcat.commands object (untyped)
         data = command.lower()
         key = (data["type"], data["path"], data.get("property", ""))
         self._recorded.pop(key, None)  # a later command goes after the earlier ones
@@ -186,7 +187,7 @@ class Channel:
             self.error = ViewerError(message)
         return self.error
 
-    def _exchange(self, parts: Sequence[bytes], timeout: float) -> bytes:
+    def _exchange(self, parts: Sequence[bytes | memoryview], timeout: float) -> bytes:
         """One request and its answer, within ``timeout`` s in all (the caller holds the
         socket). An answer other than ``ok`` to a scene command is an error."""
         deadline = time.monotonic() + timeout
@@ -212,7 +213,9 @@ class Channel:
                 if self._pending:
                     self._due = (time.monotonic() + self.timeout, self.timeout)
         if answer.startswith(b"error") or (parts[0] == b"batch" and answer != b"ok"):
-            raise self._fail(f"the MeshCat server refused {parts[0].decode()}: {answer[:200]!r}")
+            raise self._fail(
+                f"the MeshCat server refused {bytes(parts[0]).decode()}: {answer[:200]!r}"
+            )
         return answer
 
 
@@ -223,8 +226,9 @@ def _wait(socket: zmq.Socket, event: int, deadline: float) -> None:
     start their timeout again), and looks at the socket's state at least every
     :data:`_POLL` s (the descriptor only signals changes)."""
     poller = select.poll()
-    poller.register(socket.getsockopt(zmq.FD), select.POLLIN)
-    while not socket.getsockopt(zmq.EVENTS) & event:
+    # pyzmq types getsockopt as int | bytes: FD and EVENTS are ints
+    poller.register(socket.getsockopt(zmq.FD), select.POLLIN)  # type: ignore[arg-type]
+    while not socket.getsockopt(zmq.EVENTS) & event:  # type: ignore[operator]
         remaining = deadline - time.monotonic()
         if remaining <= 0:
             raise zmq.Again()

@@ -6,9 +6,9 @@ Plain numpy, no meshcat: lengths in metres, transforms as 4x4 homogeneous matric
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 
 def rgb(colour: int) -> list[float]:
@@ -22,7 +22,7 @@ def rotation_y_to(direction: np.ndarray, normal: np.ndarray) -> np.ndarray:
     return np.column_stack([normal, direction, z])
 
 
-def homogeneous(rotation: np.ndarray, translation: Sequence[float]) -> np.ndarray:
+def homogeneous(rotation: np.ndarray, translation: npt.ArrayLike) -> np.ndarray:
     """The 4x4 matrix of ``rotation`` (3x3) and ``translation`` (3) [m]."""
     matrix = np.eye(4)
     matrix[:3, :3] = rotation

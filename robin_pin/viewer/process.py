@@ -134,6 +134,7 @@ class MeshcatServer:
         atexit.unregister(self.close)
         process = self.process
         if process.poll() is None:
+            assert process.stdin is not None  # started with stdin=PIPE
             with contextlib.suppress(OSError):
                 process.stdin.close()
             try:

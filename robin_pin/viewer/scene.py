@@ -23,6 +23,7 @@ import math
 from collections import deque
 
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
 
 from robin_pin.developed_view import developed_view, point_coordinates, wrap_l
@@ -101,7 +102,7 @@ class Scene:
         """Frame-0 position [m] of (l, z) = (0, 0) of the developed view; l runs along y_0."""
         return np.array([0.0, self.radius + self.view_gap + math.pi * self.radius, 0.0])
 
-    def sheet_point(self, lz: np.ndarray, lift: float = 0.0) -> np.ndarray:
+    def sheet_point(self, lz: npt.ArrayLike, lift: float = 0.0) -> np.ndarray:
         """Frame-0 positions (..., 3) [m] of developed-view points ``lz`` (..., 2) = (l, z),
         ``lift`` [m] in front of the sheet (towards +x_0)."""
         lz = np.asarray(lz, dtype=float)
@@ -221,7 +222,10 @@ class Scene:
         # in the developed view: a filled disc and its ring, with the copies one turn away,
         # clipped to the sheet
         centre_l = float(wrap_l(obstacle.l, R))
-        fill_v, fill_f, ring_v, ring_f = [], [], [], []
+        fill_v: list[np.ndarray] = []
+        fill_f: list[np.ndarray] = []
+        ring_v: list[np.ndarray] = []
+        ring_f: list[np.ndarray] = []
         for shift in (-2.0 * math.pi * R, 0.0, 2.0 * math.pi * R):
             for vs, fs, (a, b, rings, lift) in (
                 (fill_v, fill_f, (1e-4, r, 8, 0.002)),

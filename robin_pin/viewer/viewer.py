@@ -23,6 +23,7 @@ import os
 import webbrowser
 from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -261,6 +262,7 @@ class RobinViewer:
         except BaseException:
             self._discard()
             raise
+        assert self._channel is not None  # set by __init__
         self._channel.submit()
         return terms
 
@@ -272,6 +274,7 @@ class RobinViewer:
 
     def _discard(self) -> None:
         """Forget recorded commands and what they would have set (sent again in full)."""
+        assert self._channel is not None  # set by __init__
         self._channel.discard()
         self._scene.forget()
 
@@ -316,11 +319,13 @@ class RobinViewer:
             scene.trail.clear()
             self._draw(qs[0])
             scene.draw_trail(np.array(trail))
+            assert scene.trail.maxlen is not None  # the Scene's trail_length
             scene.trail.extend(trail[-scene.trail.maxlen :])
             self.vis.set_animation(animation, play=play, repetitions=repetitions)
         except BaseException:
             self._discard()
             raise
+        assert self._channel is not None  # set by __init__
         self._channel.flush()
         return len(qs)
 
@@ -329,6 +334,7 @@ class RobinViewer:
         if self._closed:
             raise ViewerError("the viewer is closed")
         self._raise_if_gone()
+        assert self._channel is not None  # set by __init__
         return self._channel.request(b"get_scene").decode("utf-8")
 
     def save_html(
@@ -370,7 +376,7 @@ def save_animation_html(
     trajectory: Iterable[np.ndarray],
     path: str | os.PathLike[str],
     dt: float,
-    **viewer_options: object,
+    **viewer_options: Any,
 ) -> Path:
     """Write an offline HTML animation of ``trajectory`` (``dt`` [s] per step) to ``path``.
 

@@ -256,6 +256,8 @@ def _weld(source: str, key: str, table: Any, obstacles: Sequence[CircularObstacl
         if k != "approach"
     }
     where = f"{source}: {key}"
+    shape: type[CircumferentialWeld | LongitudinalWeld | SaddleWeld]
+    args: tuple
     if kind == "circumferential":
         shape, args = CircumferentialWeld, (v["z"], v.get("l_start", 0.0))
     elif kind == "longitudinal":

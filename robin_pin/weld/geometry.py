@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -42,8 +43,9 @@ class Centreline:
     def length(self) -> float:
         return float(self.u[-1])
 
-    def at(self, u: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(l, z, tangent) at stations ``u`` [m], linearly interpolated (tangent unwrapped)."""
+    def at(self, u: np.ndarray | float) -> tuple[Any, Any, Any]:
+        """(l, z, tangent) at stations ``u`` [m], linearly interpolated (tangent unwrapped):
+        arrays for an array ``u``, numbers for a number."""
         tangent = np.unwrap(self.tangent)
         return (
             np.interp(u, self.u, self.l),
@@ -132,6 +134,7 @@ class SaddleWeld:
                 f"branch_radius = {r!r} m must be smaller than the pipe radius {R!r} m "
                 "(an equal tee has no closed saddle in the developed view)"
             )
+        assert self.start_deg is not None  # set by __post_init__
         theta = math.radians(self.start_deg) + np.linspace(0.0, 2.0 * math.pi, 20001)
         k = r / R
         l = self.l + R * np.arcsin(k * np.cos(theta))

@@ -121,7 +121,9 @@ def _pieces(weld: Weld, line: Centreline, spacing: float) -> list[_Piece]:
     return pieces
 
 
-def _join(pieces: Sequence[_Piece]) -> tuple[np.ndarray, ...]:
+def _join(
+    pieces: Sequence[_Piece],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[int, ...]]:
     """Concatenate pieces (shared end points once) with the break indices between them."""
     cols: list[list[np.ndarray]] = [[], [], [], [], []]
     breaks, count = [0], 0

@@ -40,6 +40,7 @@ def _errors(e: np.ndarray) -> dict[str, dict[str, float]]:
 def _lowest(inspection: Inspection) -> dict[str, Any]:
     """Where the arm comes closest to the main pipe surface (developed view h)."""
     c, times = inspection.clearances, inspection.tracking.times
+    assert c.height is not None  # an inspection's clearances (clearances()) have heights
     row, j = np.unravel_index(int(np.argmin(c.height)), c.height.shape)
     return {
         "min_height_m": float(c.height[row, j]),
@@ -69,7 +70,7 @@ def inspection_report(inspection: Inspection) -> dict[str, Any]:
         and max_error[:3].max() <= st.position_tolerance
         and max_error[3] <= st.heading_tolerance
     )
-    report = {
+    report: dict[str, Any] = {
         "weld": {
             "name": weld.name,
             "kind": weld.kind,

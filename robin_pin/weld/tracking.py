@@ -227,11 +227,11 @@ def follow(
             )
     # the last row: where the trajectory ends, at rest
     end_s, end_x = target_at(np.array([min(tau, duration)]))
-    previous = rows[-1][3] if rows else None
+    last_state = rows[-1][3] if rows else None
     sigma = rows[-1][7] if rows else math.nan
-    if previous is not None:
-        previous = controller.command(previous, "previous")
-    achieved = controller.task_coordinates(q, previous=previous)[:4]
+    if last_state is not None:
+        last_state = controller.command(last_state, "previous")
+    achieved = controller.task_coordinates(q, previous=last_state)[:4]
     rows.append(
         (q, np.zeros_like(q), end_x[0], achieved, float(end_s[0]), 1.0, 1.0, sigma, 0.0, False, g,
          final_safety_row(controller, q))

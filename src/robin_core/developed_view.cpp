@@ -11,18 +11,6 @@ namespace {
 
 using Index = Eigen::Index;
 
-void require(bool ok, const char* what) {
-  if (!ok) throw std::invalid_argument(what);
-}
-
-// Python's round(x) * 1.0 as numba compiles it: half to even, through an int64 (x86's
-// conversion gives INT64_MIN for NaN and out of range).
-double py_round(double x) {
-  const double r = std::nearbyint(x);
-  const bool fits = r >= -9223372036854775808.0 && r < 9223372036854775808.0;
-  return double(fits ? int64_t(r) : std::numeric_limits<int64_t>::min());
-}
-
 }  // namespace
 
 int frame_kernel(double x, double y, double oz, double zx, double zy, double s, double radius,

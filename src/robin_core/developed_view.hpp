@@ -13,11 +13,6 @@ constexpr int ON_AXIS = 1, RADIAL_AXIS = 2;
 // Below this distance from the pipe axis [m] (or this heading denominator) F is undefined.
 constexpr double SINGULAR_TOLERANCE = 1e-9;
 
-using BoolMatrix = Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using BoolMatrixIn = Eigen::Ref<const BoolMatrix>;
-// a matrix of any strides (Pinocchio's column-major data.J without a copy)
-using StridedMatrixIn =
-    Eigen::Ref<const Eigen::MatrixXd, 0, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>>;
 
 // A read-only view of a C-order (count, rows, cols) float64 array, e.g. frame Jacobians
 // (F, 6, n); a row-major Matrix (count * rows, cols) has that layout (see lwa_jacobians).

@@ -248,21 +248,18 @@ void point_rate_row(const StridedMatrixIn& joint_jacobians, const bool* support,
 namespace {
 using namespace robin;
 
-void need(bool ok, const std::string& message) {
-  if (!ok) throw std::invalid_argument(message);
-}
 // a solid row: wide enough for its kind
 const double* solid_row(const VectorIn& row) {
-  need(row.size() >= 1, "row: an obstacle table row (ROW,) expected");
+  require(row.size() >= 1, "row: an obstacle table row (ROW,) expected");
   const int64_t width = row_width(static_cast<int64_t>(row[0]));
-  need(row.size() >= width, "row: " + std::to_string(width) + " values expected for its kind");
+  require(row.size() >= width, "row: " + std::to_string(width) + " values expected for its kind");
   return row.data();
 }
 void three(const VectorIn& v, const char* name) {
-  need(v.size() >= 3, std::string(name) + ": 3 values expected");
+  require(v.size() >= 3, std::string(name) + ": 3 values expected");
 }
 void three_out(const VectorOut& v, const char* name) {
-  need(v.size() >= 3, std::string(name) + ": 3 values expected");
+  require(v.size() >= 3, std::string(name) + ": 3 values expected");
 }
 }  // namespace
 
@@ -316,7 +313,7 @@ void bind_distances(nb::module_& m) {
       "point_rate_row",
       [](const StridedMatrixIn& joint_jacobians, const BoolIn& support, const VectorIn& point,
          const VectorIn& n, VectorOut out, double sign) {
-        need(joint_jacobians.rows() >= 6 && joint_jacobians.cols() >= out.size() &&
+        require(joint_jacobians.rows() >= 6 && joint_jacobians.cols() >= out.size() &&
                  support.size() >= out.size(),
              "point_rate_row: joint_jacobians (6, nv) and support (nv,) for out (nv,)");
         three(point, "point"), three(n, "n");

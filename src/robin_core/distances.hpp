@@ -16,9 +16,6 @@ constexpr int64_t ROW = 20;
 constexpr int SEARCH_ITERATIONS = 20;
 
 // Python's max(a, b) and min(a, b) (the first argument unless the second is larger/smaller)
-inline double py_max(double a, double b) { return b > a ? b : a; }
-inline double py_min(double a, double b) { return b < a ? b : a; }
-
 // How many entries of a row of kind `kind` the functions here read.
 int64_t row_width(int64_t kind);
 
@@ -44,9 +41,6 @@ double capsule_solid(const double* row, const double* a, const double* b, double
 double capsule_capsule(const double* a1, const double* b1, double r1, const double* a2,
                        const double* b2, double r2, double* w1, double* w2, double* normal);
 
-// Any-strided read-only view of a float64 matrix (data.J is column-major: no copy).
-using StridedMatrixIn =
-    Eigen::Ref<const Matrix, 0, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>>;
 // Adds sign n . v(point) per joint to out[0..count): v = v_j + omega_j x point for the
 // columns of `joint_jacobians` (6, nv >= count) (data.J, world frame) that `support` marks.
 void point_rate_row(const StridedMatrixIn& joint_jacobians, const bool* support,

@@ -11,23 +11,6 @@ namespace {
 
 using Index = Eigen::Index;
 
-void require(bool ok, const char* what) {
-  if (!ok) throw std::invalid_argument(what);
-}
-
-// Python's max, min and float % (the sign of the divisor) as numba compiles them.
-inline double py_max(double a, double b) { return b >= a ? b : a; }
-inline double py_min(double a, double b) { return b <= a ? b : a; }
-inline double py_mod(double a, double b) {
-  double mod = std::fmod(a, b);
-  if (mod != 0.0) {  // or NaN
-    if ((b < 0.0) != (mod < 0.0)) mod += b;
-  } else {
-    mod = b < 0.0 ? -0.0 : 0.0;
-  }
-  return mod;
-}
-
 }  // namespace
 
 std::tuple<double, double, double> inlet_distance2(double dl, double dz, double radius,

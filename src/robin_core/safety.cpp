@@ -19,9 +19,6 @@ namespace {
 using Eigen::Index;
 const double INF = std::numeric_limits<double>::infinity();
 
-void require(bool ok, const char* message) {
-  if (!ok) throw std::invalid_argument(message);
-}
 void in_range(int64_t index, Index size, const char* message) {
   if (index < 0 || index >= size) throw std::out_of_range(message);
 }

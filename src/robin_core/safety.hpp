@@ -15,8 +15,6 @@ constexpr int64_t SOLID_PAIR = 0, BODY_PAIR = 1;
 // tolerance [m/s] on a damper inequality (robin_pin.safety.RATE_TOLERANCE)
 constexpr double RATE_TOLERANCE = 1e-9;
 
-using BoolMatrix = Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using BoolMatrixIn = Eigen::Ref<const BoolMatrix>;
 using IntMatrix = Eigen::Matrix<int64_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using IntMatrixIn = Eigen::Ref<const IntMatrix>;
 using IntOut = Eigen::Ref<IntVector>;

@@ -12,14 +12,6 @@ namespace {
 
 using Index = Eigen::Index;
 
-// Python's max(a, b) and min(a, b) as numba compiles them (NaN handling included).
-inline double py_max(double a, double b) { return b >= a ? b : a; }
-inline double py_min(double a, double b) { return b <= a ? b : a; }
-
-void require(bool ok, const char* what) {
-  if (!ok) throw std::invalid_argument(what);
-}
-
 // The indices of the true entries of a mask, ascending (np.flatnonzero).
 IntVector flatnonzero(BoolIn mask) {
   IntVector out(mask.cast<int64_t>().sum());
