@@ -12,7 +12,8 @@ from robin_pin.exceptions import (
 )
 from robin_pin.jog import JogController, JogStep, alternative_controller, conventional_controller
 from robin_pin.model import PARAMETERS, VARIANTS, default_parameters, load, urdf_string
-from robin_pin.objective import CircularObstacle, InletObstacle, Objective
+from robin_pin.objective import Objective
+from robin_pin.plant import CircularObstacle, Inlet, InletObstacle, Pipe
 from robin_pin.safety import SafetySettings
 from robin_pin.safety_report import GroupClearance, SafetyReport
 from robin_pin.scenario import Scenario, load_scenario
@@ -29,12 +30,14 @@ __all__ = [
     "Cylinder",
     "FrameError",
     "GroupClearance",
+    "Inlet",
     "InletObstacle",
     "JogController",
     "JogStep",
     "Objective",
     "OutputError",
     "ParameterError",
+    "Pipe",
     "RobinError",
     "SafetyReport",
     "SafetySettings",

@@ -1,7 +1,8 @@
 """Exact 3D clearance between the robot's collision geometry and the plant (coal via Pinocchio).
 
-The developed view models a branch-pipe inlet as a circle on the unrolled pipe surface. The
-3D truth behind it: the main pipe is a long solid cylinder of radius R along z_0 and every
+The developed view models a branch-pipe inlet (:class:`robin_pin.plant.Inlet`) as a circle or
+its exact envelope on the unrolled pipe surface. The 3D truth behind it: the main pipe
+(:class:`robin_pin.plant.Pipe`) is a long solid cylinder of radius R along z_0 and every
 inlet a solid cylinder of radius r perpendicular to it, its axis radial at angle
 phi0 = l / R and axial position z, from the pipe axis out to ``R + height``::
 
@@ -40,7 +41,7 @@ from __future__ import annotations
 import math
 import types
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import coal
@@ -48,11 +49,11 @@ import numpy as np
 import pinocchio as pin
 
 from robin_pin.bodies import ON_PIPE_LINKS
-from robin_pin.checks import DISTANCE, LENGTH, POSITION, Range, real
+from robin_pin.checks import DISTANCE, LENGTH, real
 from robin_pin.exceptions import ParameterError
 from robin_pin.jog import GuardReport
 from robin_pin.kinematics import check_vector
-from robin_pin.objective import CircularObstacle
+from robin_pin.plant import DEFAULT_INLET_HEIGHT, DEFAULT_PIPE_LENGTH, PIPE_LENGTH, Inlet, Pipe
 
 #: Name of the main pipe among the environment objects.
 PIPE = "pipe"
@@ -67,10 +68,6 @@ DEFAULT_EXCLUDE: tuple[tuple[str, str], ...] = (
 #: holder link (``ee_link``) against the main pipe: they work at its surface, where the
 #: JOG's 3D safety layer keeps them (the probe's face touching at most, the holder at d_s).
 GUARD_EXCLUDE: tuple[tuple[str, str], ...] = (*DEFAULT_EXCLUDE, ("ee", PIPE), ("ee_link", PIPE))
-#: How far a branch stands out above the main pipe surface by default [m].
-DEFAULT_INLET_HEIGHT = 0.5
-#: Length of the main pipe cylinder by default [m], centred on z = 0.
-DEFAULT_PIPE_LENGTH = 20.0
 #: A coal distance at or beyond this [m] (or non-finite) is a failed query, recomputed.
 ABSURD_DISTANCE = 1e6
 #: Clearance [m] below which :class:`ClearanceGuard` slows an approaching step (MoveIt Servo's
@@ -79,40 +76,8 @@ DEFAULT_SLOW = 0.02
 DEFAULT_STOP = 0.002
 #: Approach [m] per step below which :class:`ClearanceGuard` does not slow (coal's jitter).
 APPROACH_TOLERANCE = 2e-6
-#: Ranges: the pipe radius, inlet radii and heights are lengths (1 mm to 10 m,
-#: :data:`robin_pin.checks.LENGTH`), inlet positions within 1 km (``POSITION``), the guard's
-#: ``slow``, ``stop`` and ``approach_tolerance`` distances of 0 to 1 m (``DISTANCE``, ``slow``
-#: > 0); the main pipe cylinder is 10 cm to 1 km long.
-PIPE_LENGTH = Range(0.1, 1000.0, "m")
-
-
-@dataclass(frozen=True)
-class Inlet:
-    """A branch pipe perpendicular to the main pipe.
-
-    ``l``, ``z``: where its axis meets the main pipe surface in the developed view [m]
-    (phi0 = l / R); ``radius`` r [m] (r <= R); ``height`` [m]: how far it stands out above
-    the main pipe surface.
-    """
-
-    l: float
-    z: float
-    radius: float
-    height: float = DEFAULT_INLET_HEIGHT
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "l", real("inlet l", self.l, within=POSITION))
-        object.__setattr__(self, "z", real("inlet z", self.z, within=POSITION))
-        object.__setattr__(self, "radius", real("inlet radius", self.radius, within=LENGTH))
-        object.__setattr__(self, "height", real("inlet height", self.height, within=LENGTH))
-
-    @classmethod
-    def from_obstacle(cls, obstacle: CircularObstacle, height: float | None = None) -> Inlet:
-        """The inlet that a developed-view circle stands for (same centre and radius; its
-        ``height`` unless another is given)."""
-        return cls(
-            obstacle.l, obstacle.z, obstacle.radius, obstacle.height if height is None else height
-        )
+#: Ranges: the guard's ``slow``, ``stop`` and ``approach_tolerance`` distances of 0 to 1 m
+#: (``DISTANCE``, ``slow`` > 0); the plant's (pipe, inlets): :mod:`robin_pin.plant`.
 
 
 @dataclass(frozen=True)
@@ -135,11 +100,13 @@ def inlet_placement(pipe_radius: float, inlet: Inlet) -> pin.SE3:
 
 
 class Environment:
-    """The main pipe (radius ``pipe_radius`` [m], along z_0, ``pipe_length`` [m] centred on
-    z = 0) and the branch ``inlets`` (:class:`Inlet`, or :class:`CircularObstacle` taken as
-    an inlet of its own ``height``, or of ``inlet_height`` [m] when given). ``pipe_radius``
-    and ``inlet_height`` are in :data:`robin_pin.checks.LENGTH` (1 mm to 10 m),
-    ``pipe_length`` in :data:`PIPE_LENGTH` (10 cm to 1 km); ParameterError otherwise.
+    """The main pipe (``pipe_radius`` [m], along z_0, ``pipe_length`` [m] centred on z = 0:
+    :attr:`pipe`, a :class:`robin_pin.plant.Pipe`) and the branch ``inlets``
+    (:class:`robin_pin.plant.Inlet`, whichever their developed-view envelope; each of its
+    own ``height``, or of ``inlet_height`` [m] when given). ``pipe_radius`` and
+    ``inlet_height`` are in :data:`robin_pin.checks.LENGTH` (1 mm to 10 m), ``pipe_length``
+    in :data:`robin_pin.plant.PIPE_LENGTH` (10 cm to 1 km), an inlet no wider than the pipe;
+    ParameterError otherwise.
 
     Objects: ``pipe``, ``inlet_0``, ``inlet_1``, ... (:attr:`objects`).
     """
@@ -147,25 +114,22 @@ class Environment:
     def __init__(
         self,
         pipe_radius: float,
-        inlets: Iterable[Inlet | CircularObstacle] = (),
+        inlets: Iterable[Inlet] = (),
         *,
         pipe_length: float = DEFAULT_PIPE_LENGTH,
         inlet_height: float | None = None,
     ) -> None:
-        self.pipe_radius = real("pipe_radius", pipe_radius, within=LENGTH)
-        self.pipe_length = real("pipe_length", pipe_length, within=PIPE_LENGTH)
+        self.pipe = Pipe(pipe_radius, pipe_length)
         if inlet_height is not None:
             inlet_height = real("inlet_height", inlet_height, within=LENGTH)
-        if isinstance(inlets, Inlet | CircularObstacle | str | bytes):
+        if isinstance(inlets, Inlet | str | bytes):
             raise ParameterError(f"inlets must be a sequence of Inlet, got {inlets!r}")
         converted = []
         for i, inlet in enumerate(inlets):
-            if isinstance(inlet, CircularObstacle):
-                inlet = Inlet.from_obstacle(inlet, inlet_height)
             if not isinstance(inlet, Inlet):
-                raise ParameterError(
-                    f"inlets[{i}] must be an Inlet or a CircularObstacle, got {inlet!r}"
-                )
+                raise ParameterError(f"inlets[{i}] must be an Inlet, got {inlet!r}")
+            if inlet_height is not None:
+                inlet = replace(inlet, height=inlet_height)
             if inlet.radius > self.pipe_radius:
                 raise ParameterError(
                     f"inlets[{i}].radius = {inlet.radius!r} m exceeds the pipe radius "
@@ -190,13 +154,23 @@ class Environment:
         )
 
     @property
+    def pipe_radius(self) -> float:
+        """R [m] of :attr:`pipe`."""
+        return self.pipe.radius
+
+    @property
+    def pipe_length(self) -> float:
+        """Length [m] of :attr:`pipe`."""
+        return self.pipe.length
+
+    @property
     def names(self) -> tuple[str, ...]:
         return tuple(o.name for o in self.objects)
 
     @classmethod
     def from_scenario(cls, scenario, **options: Any) -> Environment:
-        """The environment of a :class:`robin_pin.Scenario`: its pipe and an inlet for each
-        obstacle circle (options: ``pipe_length``, ``inlet_height``)."""
+        """The environment of a :class:`robin_pin.Scenario`: its pipe and its obstacles, the
+        inlets (options: ``pipe_length``, ``inlet_height``)."""
         return cls(scenario.pipe_radius, scenario.obstacles, **options)
 
     def distances_to(self, geometry: coal.CollisionGeometry, placement: pin.SE3) -> np.ndarray:

@@ -28,6 +28,9 @@ model misses a rim whose width is largest on z = z0, R asin(r / R) - r (about r^
 for a small inlet, 8.8 mm for r = 0.6 R at R = 0.203 m, 0.57 R for an equal tee). For points
 high above the surface the true cross-section is narrower in l (R asin(r / rho)) and the
 circle is conservative from the height :func:`crossover_height` on.
+
+The objective measures an inlet (:class:`robin_pin.plant.Inlet`) of envelope ``"exact"`` by
+s^2, one of envelope ``"circle"`` by the circle.
 """
 
 from __future__ import annotations

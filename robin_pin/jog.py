@@ -29,7 +29,7 @@ import math
 import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple, Protocol
+from typing import Any, NamedTuple, NoReturn, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -63,9 +63,10 @@ from robin_pin.kinematics import (
     support_mask,
 )
 from robin_pin.model import EXTREMAL_FRAMES, extremal_frames, loaded_pipe_radius
-from robin_pin.objective import CircularObstacle, Objective, ObjectiveTerms
+from robin_pin.objective import Objective, ObjectiveTerms
+from robin_pin.plant import Inlet
 from robin_pin.safety import SafetyLayer, SafetySettings
-from robin_pin.safety_report import SafetyReport
+from robin_pin.safety_report import GroupClearance, SafetyReport
 from robin_pin.scene import Box, Cylinder
 from robin_pin.solver import NO_GRADIENT, correction, solve
 from robin_pin.tasks import (
@@ -200,6 +201,7 @@ class _Real:
 
     def __set__(self, controller: object, value: object) -> None:
         setattr(controller, self.slot, real(self.name, value, within=self.within))
+        controller.__dict__["_gains"] = None  # the compiled step's gains, made again
 
 
 class _Switch(_Real):
@@ -212,13 +214,14 @@ class _Switch(_Real):
         if not isinstance(value, bool | np.bool_):
             raise ParameterError(f"{self.name} must be True or False, got {value!r}")
         setattr(controller, self.slot, bool(value))
+        controller.__dict__["_gains"] = None
 
 
 class JogController:
     """Developed-view JOG of ``frame`` with null-space optimisation of w(q) (eq. 11, 30).
 
     ``robot``: a ``pin.RobotWrapper`` or ``pin.Model`` (any robot; the pipe axis is z_0).
-    ``pipe_radius`` R [m]; ``obstacles``: :class:`CircularObstacle` or :class:`InletObstacle`;
+    ``pipe_radius`` R [m]; ``obstacles``: :class:`robin_pin.plant.Inlet` (circle or exact envelope);
     ``h_star`` h* [m];
     ``tasks``: stacked tasks (default: l, z, h, alpha of ``frame``); ``points``: frames of
     the extremal points (default :data:`EXTREMAL_FRAMES` for ROBIN); ``height_weights`` k2_i,
@@ -266,12 +269,14 @@ class JogController:
     joint_limit_gain = _Real(GAIN)
     optimize = _Switch()
     corrector = _Switch()
+    #: the compiled step's gains (core.PlanGains); None: made again at the next step
+    _gains: Any = None
 
     def __init__(
         self,
         robot: pin.RobotWrapper | pin.Model,
         pipe_radius: float,
-        obstacles: Sequence[CircularObstacle] = (),
+        obstacles: Sequence[Inlet] = (),
         h_star: float = 0.08,
         *,
         frame: str = "ee",
@@ -399,6 +404,9 @@ class JogController:
         self._report_form = len(self.tasks) == 1 and self.labels[-1].endswith(".tilt")
         tilts = [k for k, label in enumerate(self.labels) if label.endswith(".tilt")]
         self._tilt = tilts[0] if tilts else None
+        #: the heights h of the task: stopped when the probe face reaches the surface
+        self._heights = tuple(x for x in self.labels if x[-2:] == ".h")
+        self._on_surface = f"{PROBE_LINK} - pipe "  # the reason of a step stopped there
         self._bounds = np.cumsum([len(task.labels) for task in self.tasks])[:-1]
         lower, upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
         velocity = model.velocityLimit.copy()
@@ -444,6 +452,12 @@ class JogController:
             )  # fmt: skip
             self._static_correction = (*frames, self._joints)
         self.reset()
+        # the whole step in one compiled call (src/robin_core/step.cpp) for a developed-view
+        # stack without a guard or task limits; it holds its own model and data, and reads
+        # and writes the kept arrays and the safety layer's arrays in place
+        self._core: Any = None
+        if self._stack is not None:
+            self._core = self._compiled_step(read)
         # what a copy is built from: the controller's own copies of the arguments, not the
         # caller's objects (which the caller may change later)
         self._arguments.update(
@@ -457,6 +471,24 @@ class JogController:
             joint_weights=None if joint_weights is None else tuple(map(float, joint_weights)),
             task_limits=None if task_limits is None else dict(task_limits),
         )
+
+    def _compiled_step(self, read: list[int]) -> Any:
+        """The compiled step of this controller's developed-view stack (one call a step)."""
+        assert self._stack is not None  # a developed-view stack
+        slots, kinds, radii = self._stack
+        radius, h_star, k2, table, weight, report_form, link_scale = (
+            self._objective.kernel_arguments
+        )
+        setup = core.PlanSetup(
+            slots, kinds, radii, self._first_point, self._support, radius, h_star, k2, table,
+            weight, bool(report_form), link_scale, self._joints, self._locked,
+        )  # fmt: skip
+        compiled = core.JogCore(
+            self.model.saveToString(), read, self._frame_ids, setup, *self._kept
+        )
+        if self._safety is not None:
+            compiled.set_safety(*self._safety.core_arguments())
+        return compiled
 
     @property
     def guard(self) -> Guard | None:
@@ -647,6 +679,11 @@ class JogController:
         ``dt`` must be in :data:`robin_pin.checks.PERIOD`. A step that raises (bad input, a
         singular pose, a faulty guard) leaves the controller as it was before it.
         """
+        q, xdot, dt = self._inputs(q, xdot, dt)
+        if self._core is not None and self._guard is None and self._task_limits is None:
+            fast = self._compiled(q, xdot, dt, target)
+            if fast is not None:
+                return fast
         saved = self._save()
         try:
             result = self._step(q, xdot, dt, target)
@@ -655,11 +692,75 @@ class JogController:
             raise
         if not math.isfinite(result.qdot @ result.qdot + result.q @ result.q):
             self._restore(saved)
-            raise ConfigurationError(
-                f"the step gave a non-finite joint command (q = {result.q.tolist()}, qdot = "
-                f"{result.qdot.tolist()}); nothing was changed"
-            )
+            _non_finite(result.q, result.qdot)
         return result
+
+    def _inputs(self, q, xdot, dt) -> tuple[np.ndarray, np.ndarray, float]:
+        """q (n,), xdot (dim,) as C-contiguous float vectors and dt checked (the common case
+        costs three comparisons); a ConfigurationError or ParameterError naming the value."""
+        if not (type(q) is np.ndarray and q.dtype is _FLOAT and q.shape == self._q_shape) or (
+            not q.flags.carray
+        ):
+            q = _kernel_vector(q, self.model.nq, "q")
+        if (
+            not (type(xdot) is np.ndarray and xdot.dtype is _FLOAT and xdot.shape == self._x_shape)
+            or not xdot.flags.carray
+        ):
+            xdot = self.command(xdot, "xdot")
+        if not (type(dt) is float and PERIOD.lower <= dt <= PERIOD.upper):  # the common case
+            dt = real("dt", dt, within=PERIOD)
+        return q, xdot, dt
+
+    def _compiled(self, q, xdot, dt, target) -> JogStep | None:
+        """The step in one compiled call (``_core``), or None when it needs the general
+        path (a failure that path raises, a q to clip): that path then runs the same step,
+        the same arithmetic (to rounding where the 3D layer resolves a damper)."""
+        tracking = target is not None
+        if tracking:
+            target = check_vector(self.command(target, "target"), self.dim, "target")
+        gains = self._gains
+        if gains is None:  # a setting changed since the last step
+            optimize = self.optimize
+            gains = self._gains = core.PlanGains(
+                self.feedback_gain,
+                self.null_space_gain if optimize and self.points else 0.0,
+                self.joint_limit_gain if optimize else 0.0,
+                self.damping_threshold,
+                self.max_damping,
+            )
+        last_q, last_qdot = self._last_q, self._last_qdot
+        n, m = self._q_shape[0], self.dim
+        q_next, qdot, x, error = np.empty(n), np.empty(n), np.empty(m), np.empty(m)
+        limited = np.empty(n, dtype=bool)
+        status, sigma_min, damping, velocity_scale, beta, any_limited, *safe = self._core.step(
+            q, xdot, dt, tracking, target if tracking else _NONE, self._reference is not None,
+            _NONE if last_q is None else last_q, _NONE if last_qdot is None else last_qdot,
+            gains, self.corrector, q_next, qdot, x, error, limited,
+        )  # fmt: skip
+        if status:
+            if status == _NON_FINITE:
+                _non_finite(q_next, qdot)
+            return None  # the general path raises the error (or clips q)
+        self._reference, self._previous = self._kept[:2]
+        self._last_q, self._last_qdot = q_next.copy(), qdot.copy()
+        safety = None
+        if self._safety is not None:
+            singular = self._tilt is not None and bool(abs(x[self._tilt]) > TILT_SINGULAR)
+            scale, binding, closest, nearest, *clearance, accelerated = safe
+            safety = self._safety.report_of(
+                scale, binding if scale < 1.0 else -1, closest, nearest,
+                GroupClearance(*clearance), accelerated, singular,
+            )  # fmt: skip
+            if safety.reason.startswith(self._on_surface):  # the probe face on the surface
+                safety = safety._replace(task_limited=self._heights)
+        degenerate = bool(self._degenerable) and any(t.degenerate for t in self._degenerable)
+        limited_joints = (
+            tuple(self.joint_names[i] for i in np.flatnonzero(limited)) if any_limited else ()
+        )
+        return JogStep(
+            q_next, qdot, x, error, sigma_min, damping, velocity_scale, beta, limited_joints,
+            degenerate, None, safety,
+        )  # fmt: skip
 
     def _save(self) -> _Saved:
         """What a step changes, to undo a step that raised (:meth:`_restore`)."""
@@ -685,17 +786,6 @@ class JogController:
             self._safety.restore(saved.safety)
 
     def _step(self, q, xdot, dt, target) -> JogStep:
-        if not (type(q) is np.ndarray and q.dtype is _FLOAT and q.shape == self._q_shape) or (
-            not q.flags.carray
-        ):
-            q = _kernel_vector(q, self.model.nq, "q")
-        if (
-            not (type(xdot) is np.ndarray and xdot.dtype is _FLOAT and xdot.shape == self._x_shape)
-            or not xdot.flags.carray
-        ):
-            xdot = self.command(xdot, "xdot")
-        if not (type(dt) is float and PERIOD.lower <= dt <= PERIOD.upper):  # the common case
-            dt = real("dt", dt, within=PERIOD)
         plan = self._plan if self._stack is None else self._plan_developed_view
         last = self._last_qdot  # the velocity the robot has, when q continues the last step
         if last is None or not _continues(q, self._last_q, self._joints[_JUMP], dt):
@@ -707,7 +797,7 @@ class JogController:
         safety = None
         if self._safety is not None:  # data holds the kinematics at q
             solution, safety = self._make_safe(q, jac, solution, previous_qdot, dt)
-            singular = self._tilt is not None and abs(x[self._tilt]) > TILT_SINGULAR
+            singular = self._tilt is not None and bool(abs(x[self._tilt]) > TILT_SINGULAR)
             if task_limited or singular:
                 safety = safety._replace(
                     task_limited=task_limited + safety.task_limited, heading_singular=singular
@@ -822,8 +912,8 @@ class JogController:
         qdot, report = self._safety.constrain(
             q, solution.qdot, previous_qdot, dt, jac, solution.free, self._limits,
         )  # fmt: skip
-        if report.reason.startswith(f"{PROBE_LINK} - pipe "):  # the probe face on the surface
-            report = report._replace(task_limited=tuple(x for x in self.labels if x[-2:] == ".h"))
+        if report.reason.startswith(self._on_surface):  # the probe face on the surface
+            report = report._replace(task_limited=self._heights)
         if qdot is solution.qdot:
             return solution, report
         step = qdot * dt
@@ -1029,6 +1119,14 @@ def _rebuild(owned: _Owned, arguments: dict, state: _Saved, in_kept: tuple[bool,
     return controller
 
 
+def _non_finite(q: np.ndarray, qdot: np.ndarray) -> NoReturn:
+    """The error of a step whose result is not finite (nothing was changed)."""
+    raise ConfigurationError(
+        f"the step gave a non-finite joint command (q = {q.tolist()}, qdot = {qdot.tolist()}); "
+        "nothing was changed"
+    )
+
+
 def _overflow(xdot: np.ndarray, error: np.ndarray) -> None:
     """The error of a command xdot + K e that overflows."""
     raise ConfigurationError(
@@ -1048,7 +1146,7 @@ def _kernel_vector(values: object, size: int, name: str) -> np.ndarray:
 _NONE = np.zeros(0)
 _FLOAT = np.dtype(np.float64)
 #: Status codes of the compiled step beyond those of the developed view (1, 2).
-_OVERFLOW, _POINT_ON_AXIS, _BAD_INPUT, _CLIPPED = 3, 4, 5, 6
+_OVERFLOW, _POINT_ON_AXIS, _BAD_INPUT, _CLIPPED, _NON_FINITE = 3, 4, 5, 6, 7
 #: Rows of JogController._joints: position limits, velocity limits with and without the
 #: headroom, middle and squared half range of each joint, largest jump of a continued run.
 #: last row: the inverse joint weights of the weighted least-norm inverse (``metric``).

@@ -32,48 +32,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from robin_pin.checks import GAIN, HEIGHT, LENGTH, MARGIN, POSITION, real, real_array
+from robin_pin.checks import GAIN, HEIGHT, MARGIN, real, real_array
 from robin_pin.core import core
 from robin_pin.developed_view import SINGULAR_TOLERANCE, check_radius, point_coordinates
 from robin_pin.exceptions import ConfigurationError, ParameterError
-
-
-@dataclass(frozen=True)
-class CircularObstacle:
-    """A circle in the developed view: centre (l, z) [m], radius [m], weight w_j^* [-].
-
-    It stands for the envelope of a branch-pipe inlet on the main pipe surface; in 3D (the
-    safety layer, :mod:`robin_pin.clearance`) that inlet is a solid cylinder of this radius,
-    its axis radial at phi0 = l / R, standing ``height`` [m] out of the main pipe surface.
-    """
-
-    l: float
-    z: float
-    radius: float
-    weight: float = 1.0
-    height: float = 0.5
-
-    def __post_init__(self) -> None:
-        for name, within in (
-            ("l", POSITION), ("z", POSITION), ("radius", LENGTH), ("weight", GAIN),
-            ("height", LENGTH),
-        ):  # fmt: skip
-            value = real(f"obstacle {name}", getattr(self, name), within=within)
-            object.__setattr__(self, name, value)
-
-
-@dataclass(frozen=True)
-class InletObstacle(CircularObstacle):
-    """The exact envelope of a perpendicular branch inlet in the developed view: branch axis
-    at (l, z) [m], branch ``radius`` r [m] < R, weight w_j^*.
-
-    The circle of :class:`CircularObstacle` stands in for the inlet's intersection curve
-    (z - z0)^2 + R^2 sin^2((l - l0) / R) = r^2, which is close to a circle only when r << R.
-    Here the squared distance d^2 of a point to the centre is replaced by s^2 = (z - z0)^2 +
-    R^2 S(u), S = sin^2 u for cos u >= 0 (and 1 behind the branch), u = (l - l0) / R: the
-    squared distance of the surface point from the branch axis, so s - r is the exact
-    clearance on the surface. A link's term uses the minimiser of s^2 on it (interior only).
-    """
+from robin_pin.plant import CircularObstacle as CircularObstacle  # deprecated, old import path
+from robin_pin.plant import Inlet
+from robin_pin.plant import InletObstacle as InletObstacle  # deprecated, old import path
 
 
 @dataclass(frozen=True)
@@ -82,7 +47,8 @@ class ObjectiveTerms:
 
     ``w1``, ``w3``: per obstacle (m,); ``w2``, ``w4``: scalars; ``value`` = w (eq. 30);
     ``point_clearance`` (P, m) and ``link_clearance`` (P - 1, m): distance [m] in the
-    developed view from each point / link to each obstacle circle (negative inside);
+    developed view from each point / link to each obstacle, its circle or, of envelope
+    "exact", its exact envelope (s - r; negative inside);
     ``heights`` (P,): h_i [m]; ``points`` (P, 3): (l, z, h) with l in (-pi R, pi R];
     ``link_heights`` (P - 1,): the lowest height of each link above the pipe [m].
     """
@@ -123,7 +89,9 @@ def _weights(name: str, values: object, count: int) -> np.ndarray:
 class Objective:
     """w(q) of eq. (30) for ``P`` extremal points and obstacles (circles or inlet envelopes).
 
-    Parameters: pipe ``radius`` R [m], ``obstacles``, ``h_star`` h* [m], per-point weights
+    Parameters: pipe ``radius`` R [m], ``obstacles`` (:class:`robin_pin.plant.Inlet`, each
+    measured by its ``envelope``: the circle or the exact envelope, whose r + margin must
+    stay below R), ``h_star`` h* [m], per-point weights
     ``height_weights`` k2_i and ``obstacle_weights`` k1_i (link i uses k1_i), ``margin`` [m]
     (0: the report's terms exactly; see the module docstring); ``link_heights``: the w4
     term of the links' heights (False: the report's w exactly).
@@ -132,7 +100,7 @@ class Objective:
     def __init__(
         self,
         radius: float,
-        obstacles: Sequence[CircularObstacle] = (),
+        obstacles: Sequence[Inlet] = (),
         h_star: float = 0.08,
         n_points: int = 5,
         height_weights: float | Sequence[float] = 1.0,
@@ -148,17 +116,13 @@ class Objective:
         if margin != 0.0:  # 0: the report's terms exactly
             margin = real("margin", margin, within=MARGIN)
         self.margin = margin
-        if isinstance(obstacles, CircularObstacle | str) or not isinstance(obstacles, Iterable):
-            raise ParameterError(
-                f"obstacles must be a sequence of CircularObstacle, got {obstacles!r}"
-            )
+        if isinstance(obstacles, Inlet | str) or not isinstance(obstacles, Iterable):
+            raise ParameterError(f"obstacles must be a sequence of Inlet, got {obstacles!r}")
         obstacles = tuple(obstacles)
         for obstacle in obstacles:
-            if not isinstance(obstacle, CircularObstacle | InletObstacle):
-                raise ParameterError(
-                    f"obstacles must be CircularObstacle or InletObstacle, got {obstacle!r}"
-                )
-            if isinstance(obstacle, InletObstacle) and obstacle.radius + margin >= self.radius:
+            if not isinstance(obstacle, Inlet):
+                raise ParameterError(f"obstacles must be Inlet, got {obstacle!r}")
+            if obstacle.envelope == "exact" and obstacle.radius + margin >= self.radius:
                 raise ParameterError(
                     f"inlet radius {obstacle.radius!r} m + margin {margin!r} m must stay below "
                     f"the pipe radius {self.radius!r} m ({obstacle!r})"
@@ -175,11 +139,11 @@ class Objective:
         self.height_weights = _weights("height_weights", height_weights, n_points)
         self.obstacle_weights = _weights("obstacle_weights", obstacle_weights, n_points)
         centres = np.array([[o.l, o.z] for o in self.obstacles]).reshape(-1, 2)
-        inlet = np.array([isinstance(o, InletObstacle) for o in self.obstacles], dtype=float)
+        inlet = np.array([o.envelope == "exact" for o in self.obstacles], dtype=float)
         self._radii = np.array([o.radius for o in self.obstacles], dtype=float)
         weights = np.array([[o.weight] for o in self.obstacles], dtype=float).reshape(-1, 1)
         r2, reach2 = self._radii**2, (self._radii + self.margin) ** 2
-        # one row per obstacle: centre l, z, (r + margin)^2, r^2, their difference, inlet
+        # one row per obstacle: centre l, z, (r + margin)^2, r^2, their difference, exact
         table = [centres.T, reach2, r2, reach2 - r2, inlet]
         self._table = np.vstack(table).T.reshape(-1, 6).copy()
         # w_j k1_i of the points (P) then of the links (P - 1): shape (m, 2 P - 1)
@@ -257,8 +221,8 @@ _NO_JACOBIAN = np.zeros((0, 3, 0))
 #: rows 0-2 are read) or (0, 3, 0) for no gradient; the other arguments are
 #: :attr:`Objective.kernel_arguments` (``link_scale`` 1 or 0 switches w4); returns also w4 and the
 #: links' lowest heights (P - 1,) [m]. The penalty f of d^2 is d^2 - r^2 (report_form) or -(r_m^2 -
-#: d^2)^2 / (r_m^2 - r^2); for an ``inlet`` obstacle d^2 is s^2, the squared distance from the
-#: branch axis. (compiled: src/robin_core)
+#: d^2)^2 / (r_m^2 - r^2); for an obstacle of envelope "exact" (its table row's last entry 1) d^2
+#: is s^2, the squared distance from the branch axis. (compiled: src/robin_core)
 objective_kernel = core.objective_kernel
 
 

@@ -27,8 +27,8 @@ from matplotlib.patches import Circle
 from robin_pin.developed_view import developed_view, point_coordinates, wrap_l
 from robin_pin.exceptions import ParameterError, RobinError
 from robin_pin.jog import JogController, extremal_frames
-from robin_pin.objective import CircularObstacle
 from robin_pin.output import Batch, atomic_open, check_folder
+from robin_pin.plant import Inlet
 from robin_pin.runs import Run
 
 __all__ = [
@@ -97,7 +97,7 @@ def developed_view_figure(
     run: Run,
     model: pin.Model | pin.RobotWrapper,
     radius: float,
-    obstacles: Sequence[CircularObstacle] = (),
+    obstacles: Sequence[Inlet] = (),
     *,
     points: Sequence[str] | None = None,
     probe: str = "ee",
@@ -313,7 +313,7 @@ def save_run_plots(
     run: Run,
     robot: pin.RobotWrapper,
     controller: JogController,
-    obstacles: Sequence[CircularObstacle],
+    obstacles: Sequence[Inlet],
     folder: str | Path,
     *,
     compare: Run | None = None,

@@ -52,7 +52,7 @@ from robin_pin.distances import (
 )
 from robin_pin.exceptions import ParameterError
 from robin_pin.kinematics import placement_table, support_mask
-from robin_pin.objective import CircularObstacle
+from robin_pin.plant import Inlet
 from robin_pin.safety_report import CONTACT, GROUPS, GroupClearance, SafetyReport
 from robin_pin.scene import Box, Cylinder
 
@@ -142,7 +142,7 @@ class _Pairs(NamedTuple):
 
 
 def _solid_rows(
-    radius: float, inlets: Sequence[CircularObstacle], scene: Sequence[Box | Cylinder], rail
+    radius: float, inlets: Sequence[Inlet], scene: Sequence[Box | Cylinder], rail
 ) -> tuple[np.ndarray, list[str]]:
     rows, names = [np.zeros(ROW)], ["pipe"]
     rows[0][0], rows[0][1] = PIPE, radius
@@ -186,8 +186,8 @@ def _solid_rows(
 
 class SafetyLayer:
     """The 3D safety model of one controller (see the module doc): bodies of ``robot``, the
-    main pipe of ``radius`` [m], ``inlets`` (developed-view obstacles, each an inlet of its
-    height) and ``scene`` obstacles, with ``settings``; ``data`` is the controller's (its
+    main pipe of ``radius`` [m], ``inlets`` (:class:`robin_pin.plant.Inlet`, each a branch
+    of its height) and ``scene`` obstacles, with ``settings``; ``data`` is the controller's (its
     placements are read in place)."""
 
     def __init__(
@@ -196,7 +196,7 @@ class SafetyLayer:
         model: pin.Model,
         data: pin.Data,
         radius: float,
-        inlets: Sequence[CircularObstacle],
+        inlets: Sequence[Inlet],
         scene: Sequence[Box | Cylinder],
         settings: SafetySettings,
     ) -> None:
@@ -388,19 +388,44 @@ class SafetyLayer:
         if arguments is None:  # placements copied: the table is refilled each step
             arguments = self._check_arguments(*self._table())
         count, closest, violated = _check(q, qdot, previous_qdot, dt, *arguments)
-        n = q.size
-        clearance = GroupClearance(*self._state[n : n + 4].tolist())
-        name, nearest = self._pairs.names[closest], float(self._work[closest, 0])
         if not violated:
-            return qdot, SafetyReport(1.0, False, "", name, nearest, clearance)
-        distances = self._work[:, 0]
+            return qdot, self._report(1.0, -1, closest)
         A, bound, active = self._A[:count], self._bound[:count], self._active
         safe, scale, binding = _resolve(qdot, jac, free, A, bound, q, limits, dt)
+        return safe, self._report(scale, int(active[binding]) if scale < 1.0 else -1, closest)
+
+    def _report(self, scale: float, binding: int, closest: int) -> SafetyReport:
+        """The report of a step from the indices of the binding pair (-1: none) and of the
+        closest one, with the distances and group minima of the last check."""
+        n = self._model.nv
+        clearance = GroupClearance(*self._state[n : n + 4].tolist())
+        return self.report_of(scale, binding, closest, float(self._work[closest, 0]), clearance)
+
+    def report_of(
+        self, scale: float, binding: int, closest: int, nearest: float,
+        clearance: GroupClearance, accelerated: bool = False, singular: bool = False,
+    ) -> SafetyReport:  # fmt: skip
+        """The report of a step: the task share ``scale`` kept, the binding pair (-1: none,
+        else the reason names it and its distance), the closest pair and its distance
+        ``nearest`` [m], the group minima, whether the acceleration limits shortened the
+        step and the heading is near its singularity."""
         reason = ""
-        if scale < 1.0:
-            k = int(active[binding])
-            reason = f"{self._pairs.names[k]} {1000.0 * distances[k]:.1f} mm"
-        return safe, SafetyReport(scale, scale == 0.0, reason, name, nearest, clearance)
+        if binding >= 0:
+            reason = f"{self._pairs.names[binding]} {1000.0 * self._work[binding, 0]:.1f} mm"
+        return SafetyReport(
+            scale, scale == 0.0, reason, self._pairs.names[closest], nearest, clearance,
+            acceleration_limited=accelerated, heading_singular=singular,
+        )  # fmt: skip
+
+    def core_arguments(self) -> tuple:
+        """What the compiled step (``JogCore.set_safety``) reads: the bodies' frames, the
+        bodies, solids, pairs, supports, settings and acceleration limits, and the held
+        arrays it writes in place (pair state, distances, motion)."""
+        return (
+            [int(i) for i in self._frame_ids], self._bodies, self.solids, self._pair_table,
+            self._support, self._settings, self.joint_acceleration, self._pair_state,
+            self._work, self._state,
+        )  # fmt: skip
 
     def limit_acceleration(
         self,

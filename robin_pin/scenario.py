@@ -45,7 +45,7 @@ from robin_pin.exceptions import RobinError, ScenarioError, SingularityError
 from robin_pin.jog import JogController, alternative_controller, conventional_controller
 from robin_pin.model import PARAMETERS, VARIANTS, check_parameters, load
 from robin_pin.model import RANGES as ROBOT_PARAMETER_RANGES
-from robin_pin.objective import CircularObstacle, InletObstacle
+from robin_pin.plant import ENVELOPES, Inlet
 from robin_pin.scene import DIRECTION, Box, Cylinder
 from robin_pin.start import start_for
 
@@ -74,11 +74,13 @@ OBSTACLE_KEYS = {
     "z": float,
     "radius": float,
     "weight": float,
+    "envelope": str,
     "shape": str,
     "height": float,
 }
-#: Obstacle shapes of a scenario file: the report's circle or the exact inlet envelope.
-SHAPES = {"circle": CircularObstacle, "inlet": InletObstacle}
+#: An obstacle's ``shape``, the older key of its ``envelope`` (still read): the report's
+#: circle or the exact inlet envelope (:attr:`robin_pin.plant.Inlet.envelope`).
+SHAPES = {"circle": "circle", "inlet": "exact"}
 #: Most control steps a scenario's script may take (its planned steps, :attr:`Scenario.steps`;
 #: a scripted run takes exactly these): 20 min at dt = 4 ms. A scripted run keeps about 2.3 kB
 #: per step (the runs with and without the null-space term, the CSV and the plots: measured
@@ -109,7 +111,7 @@ CONTROLLER_RANGES: dict[str, Range] = {
     "dt": PERIOD,
     "joint_limit_gain": GAIN,
 }
-#: Obstacle ranges (checked by :class:`CircularObstacle`, named ``obstacle <key>``).
+#: Obstacle ranges (checked by :class:`robin_pin.plant.Inlet`, named ``inlet <key>``).
 OBSTACLE_RANGES: dict[str, Range] = {
     "l": POSITION,
     "z": POSITION,
@@ -179,7 +181,7 @@ class Scenario:
     robot_parameters: dict[str, Any]
     mode: str
     controller_options: dict[str, Any]
-    obstacles: tuple[CircularObstacle, ...]
+    obstacles: tuple[Inlet, ...]
     start: str | np.ndarray
     dt: float
     script: tuple[Segment, ...]
@@ -399,7 +401,28 @@ def _controller(source: str, raw: dict) -> tuple[str, dict[str, Any], float]:
     return mode, options, dt
 
 
-def _obstacles(source: str, raw: Any) -> tuple[CircularObstacle, ...]:
+def _envelope(source: str, key: str, table: dict[str, Any]) -> str:
+    """The ``envelope`` of obstacle ``key``: its own (one of :data:`ENVELOPES`), or that
+    of its ``shape`` (:data:`SHAPES`), or ``"circle"``; a ScenarioError if both keys are
+    given and disagree."""
+    found = []
+    for name, choices in (("envelope", {e: e for e in ENVELOPES}), ("shape", SHAPES)):
+        if name in table:
+            value = typed(source, f"{key}.{name}", table[name], str)
+            if value not in choices:
+                raise ScenarioError(
+                    f"{_where(source, key)}.{name} {show(value)} is not one of {', '.join(choices)}"
+                )
+            found.append(choices[value])
+    if len(set(found)) > 1:
+        raise ScenarioError(
+            f"{_where(source, key)}: shape {show(table['shape'])} and envelope "
+            f"{show(table['envelope'])} disagree (shape 'inlet' is envelope 'exact')"
+        )
+    return found[0] if found else "circle"
+
+
+def _obstacles(source: str, raw: Any) -> tuple[Inlet, ...]:
     if not isinstance(raw, list):
         raise ScenarioError(f"{source}: obstacles must be an array of tables ([[obstacles]])")
     if len(raw) > MAX_OBSTACLES:
@@ -416,19 +439,15 @@ def _obstacles(source: str, raw: Any) -> tuple[CircularObstacle, ...]:
             )
             for k in ("l", "z", "radius")
         }  # fmt: skip
-        for name in ("weight", "height"):  # the defaults of CircularObstacle
-            default = getattr(CircularObstacle, name)
+        for name in ("weight", "height"):  # the defaults of Inlet
+            default = getattr(Inlet, name)
             values[name] = typed(
                 source, f"{key}.{name}", table.get(name, default), float, None,
                 OBSTACLE_RANGES[name], check_range=False,
             )  # fmt: skip
-        shape = typed(source, f"{key}.shape", table.get("shape", "circle"), str)
-        if shape not in SHAPES:
-            raise ScenarioError(
-                f"{_where(source, key)}.shape {show(shape)} is not one of {', '.join(SHAPES)}"
-            )
+        envelope = _envelope(source, key, table)
         try:
-            out.append(SHAPES[shape](**values))
+            out.append(Inlet(**values, envelope=envelope))
         except RobinError as error:
             raise ScenarioError(f"{_where(source, key)}: {error}") from error
     return tuple(out)
@@ -680,7 +699,7 @@ def _check_obstacles(source: str, scenario: Scenario) -> None:
         )
 
 
-def overlap(a: CircularObstacle, b: CircularObstacle, pipe_radius: float) -> bool:
+def overlap(a: Inlet, b: Inlet, pipe_radius: float) -> bool:
     """The two circles overlap on the pipe of radius ``pipe_radius`` [m] (l the short way
     round; touching is not overlapping)."""
     R = pipe_radius
@@ -730,9 +749,7 @@ class _Grid:
                 yield from self.cells.get((c, r), ())
 
 
-def _overlapping_pairs(
-    obstacles: Sequence[CircularObstacle], R: float
-) -> list[tuple[int, int]] | None:
+def _overlapping_pairs(obstacles: Sequence[Inlet], R: float) -> list[tuple[int, int]] | None:
     """Every overlapping pair (j, i), j < i, of circles no wider than the pipe, or None when
     some grid cell is too crowded for the circles to be disjoint (so some pair overlaps).
     Each circle looks for partners among the circles of its own size class and the larger
@@ -766,9 +783,7 @@ def _overlapping_pairs(
     return pairs
 
 
-def first_overlap(
-    obstacles: Sequence[CircularObstacle], pipe_radius: float
-) -> tuple[int, int] | None:
+def first_overlap(obstacles: Sequence[Inlet], pipe_radius: float) -> tuple[int, int] | None:
     """The first pair (j, i) of overlapping circles (:func:`overlap`) in the order of a check
     of each obstacle i against the earlier ones j = 0 .. i - 1: the smallest i, then the
     smallest j; None if no two overlap. The circles must be no wider than the pipe.

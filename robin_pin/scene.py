@@ -3,8 +3,8 @@
 They are solids in frame 0 (z = the main pipe axis) that the 3D safety layer keeps every
 robot body away from; they are not drawn in the developed view and have no objective term.
 The main pipe and its branch inlets are not scene obstacles: they come from the pipe radius
-and the developed-view obstacles (each :class:`robin_pin.CircularObstacle` stands for an
-inlet of its ``height``).
+and the developed-view obstacles (each a :class:`robin_pin.Inlet`, a branch cylinder of its
+``height``).
 
 Ranges (:mod:`robin_pin.checks`): centres within 1 km of the origin (``POSITION``), sizes,
 radii and lengths 1 mm to 10 m (``LENGTH``), angles within 100 rad (``ANGLE``), the axis

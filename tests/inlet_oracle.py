@@ -108,9 +108,9 @@ def segment_minimum(
 
 @dataclass(frozen=True)
 class InletTerms:
-    """The obstacle terms of one inlet for P extremal points (the reference for the
-    ``InletObstacle`` in the Objective, eq. 25/27 with the exact envelope in place of the
-    circle, in the Objective's penalty form).
+    """The obstacle terms of one inlet for P extremal points (the reference for an
+    ``Inlet(..., envelope="exact")`` in the Objective, eq. 25/27 with the exact envelope in
+    place of the circle, in the Objective's penalty form).
 
     ``w1``, ``w3`` [-]: the point and link terms; ``gradient`` (P, 3): d(w1 + w3)/d(l, z, h)
     of each point (h does not enter: the surface envelope); ``point_clearance`` (P,) and
@@ -156,7 +156,7 @@ def inlet_terms(
     margin: float = 0.0,
 ) -> InletTerms:
     """w1 and w3 of one inlet with the exact envelope: an independent, plain-numpy
-    implementation of what :class:`robin_pin.objective.InletObstacle` computes.
+    implementation of what :class:`robin_pin.plant.Inlet` of envelope "exact" computes.
 
     ``points`` (P, 3): (l, z, h) of the extremal points [m]. With s^2 the squared distance
     from the branch axis on the surface (:func:`envelope` + r^2) and f the penalty

@@ -389,8 +389,8 @@ def scene_sdf(points: np.ndarray, item) -> np.ndarray:
 
 
 def inlets_of(obstacles: Iterable) -> tuple[tuple[float, float, float, float], ...]:
-    """(l, z, radius, height) of each developed-view obstacle (``CircularObstacle`` or
-    ``InletObstacle``: both stand for the same branch cylinder)."""
+    """(l, z, radius, height) of each developed-view obstacle (a ``robin_pin.Inlet``, the
+    same branch cylinder whichever its envelope)."""
     return tuple((float(o.l), float(o.z), float(o.radius), float(o.height)) for o in obstacles)
 
 

@@ -78,7 +78,7 @@ def test_load_rejects_absurd_cell_counts():
         ({"locked_joints": ["joint_99"]}, robin_pin.ParameterError, "joint_99"),
         ({"tasks": []}, robin_pin.ParameterError, "tasks"),
         ({"height_weights": -1.0}, robin_pin.ParameterError, "height_weights"),
-        ({"obstacles": [object()]}, robin_pin.ParameterError, "CircularObstacle"),
+        ({"obstacles": [object()]}, robin_pin.ParameterError, "must be Inlet"),
     ],
 )
 def test_controller_rejects(full_robot, kwargs, error, match):
@@ -92,7 +92,7 @@ def test_controller_rejects_a_robot_that_is_not_one():
         robin_pin.JogController(None, R)
 
 
-@pytest.mark.parametrize("obstacles", [None, robin_pin.CircularObstacle(0.0, 0.3, 0.05)])
+@pytest.mark.parametrize("obstacles", [None, robin_pin.Inlet(0.0, 0.3, 0.05)])
 def test_controller_rejects_obstacles_that_are_not_a_sequence(full_robot, obstacles):
     with pytest.raises(robin_pin.ParameterError, match="obstacles"):
         robin_pin.JogController(full_robot, R, obstacles)
@@ -202,33 +202,33 @@ def test_developed_view_rejects_a_placement_that_is_not_one():
         robin_pin.developed_view("abc", R)
 
 
-# -- CircularObstacle ------------------------------------------------------------------------------
+# -- Inlet ---------------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"l": math.nan, "z": 0.0, "radius": 0.05}, "obstacle l"),
-        ({"l": np.float32("nan"), "z": 0.0, "radius": 0.05}, "obstacle l"),
-        ({"l": 0.0, "z": math.inf, "radius": 0.05}, "obstacle z"),
-        ({"l": 0.0, "z": 0.0, "radius": 0.0}, "obstacle radius"),
-        ({"l": 0.0, "z": 0.0, "radius": -0.05}, "obstacle radius"),
-        ({"l": 0.0, "z": 0.0, "radius": 0.05, "weight": -1.0}, "obstacle weight"),
-        ({"l": 0.0, "z": 0.0, "radius": 0.05, "weight": math.inf}, "obstacle weight"),
-        ({"l": "0", "z": 0.0, "radius": 0.05}, "obstacle l"),
-        ({"l": np.array([0.0]), "z": 0.0, "radius": 0.05}, "obstacle l"),
-        ({"l": None, "z": 0.0, "radius": 0.05}, "obstacle l"),
-        ({"l": True, "z": 0.0, "radius": 0.05}, "obstacle l"),
+        ({"l": math.nan, "z": 0.0, "radius": 0.05}, "inlet l"),
+        ({"l": np.float32("nan"), "z": 0.0, "radius": 0.05}, "inlet l"),
+        ({"l": 0.0, "z": math.inf, "radius": 0.05}, "inlet z"),
+        ({"l": 0.0, "z": 0.0, "radius": 0.0}, "inlet radius"),
+        ({"l": 0.0, "z": 0.0, "radius": -0.05}, "inlet radius"),
+        ({"l": 0.0, "z": 0.0, "radius": 0.05, "weight": -1.0}, "inlet weight"),
+        ({"l": 0.0, "z": 0.0, "radius": 0.05, "weight": math.inf}, "inlet weight"),
+        ({"l": "0", "z": 0.0, "radius": 0.05}, "inlet l"),
+        ({"l": np.array([0.0]), "z": 0.0, "radius": 0.05}, "inlet l"),
+        ({"l": None, "z": 0.0, "radius": 0.05}, "inlet l"),
+        ({"l": True, "z": 0.0, "radius": 0.05}, "inlet l"),
     ],
 )
-def test_circular_obstacle_rejects(kwargs, match):
+def test_inlet_rejects(kwargs, match):
     with pytest.raises(robin_pin.ParameterError, match=match):
-        robin_pin.CircularObstacle(**kwargs)
+        robin_pin.Inlet(**kwargs)
 
 
 def test_objective_rejects_an_obstacle_wider_than_the_pipe(full_robot):
     with pytest.raises(robin_pin.ParameterError, match="radius"):
-        robin_pin.JogController(full_robot, R, [robin_pin.CircularObstacle(0.0, 0.3, 10.0)])
+        robin_pin.JogController(full_robot, R, [robin_pin.Inlet(0.0, 0.3, 10.0)])
 
 
 # -- load_scenario() -------------------------------------------------------------------------------
@@ -312,7 +312,7 @@ def test_empty_obstacle_list_is_valid(tmp_path):
         ({"controller": "gain = 1.0"}, "unknown key 'gain'"),
         ({"controller": "height_weights = [1.0, true]"}, r"height_weights\[1\]"),
         ({"obstacles": "[[obstacles]]\nl = 0.0\nz = 0.3\n"}, "missing key 'radius'"),
-        ({"obstacles": OBSTACLE.format(l=0.0, z=0.3, r=-0.1)}, "obstacle radius"),
+        ({"obstacles": OBSTACLE.format(l=0.0, z=0.3, r=-0.1)}, "inlet radius"),
         ({"obstacles": OBSTACLE.format(l="nan", z=0.3, r=0.1)}, "must be finite"),
         ({"obstacles": "[[obstacles]]\nl = 0.0\nz = 0.3\nradius = 0.1\nh = 1"}, "unknown key"),
         ({"start": '"away"'}, "start.q must be list"),
@@ -470,7 +470,7 @@ def _steps(controller, q, count, seed, scale=0.05):
         (lambda r: robin_pin.JogController(r, R, h_star=1e308), r"h_star = 1e\+308 is outside"),
         (
             lambda r: robin_pin.JogController(
-                r, R, [robin_pin.CircularObstacle(0.3, 0.3, 0.05)], margin=1e154
+                r, R, [robin_pin.Inlet(0.3, 0.3, 0.05)], margin=1e154
             ),
             r"margin = 1e\+154 is outside",
         ),
@@ -521,7 +521,7 @@ def test_settings_of_any_magnitude_are_refused_or_step_finitely(full_robot):
     within the position and velocity limits."""
     rng = np.random.default_rng(1212)
     extremes = [0.0, 5e-324, 1.7976931348623157e308, -1.0]
-    obstacles = [robin_pin.CircularObstacle(0.35, 0.35, 0.05)]
+    obstacles = [robin_pin.Inlet(0.35, 0.35, 0.05)]
     accepted = 0
     for case in range(90):
         name = FUZZED[case % len(FUZZED)]
@@ -677,6 +677,28 @@ def test_a_non_finite_step_is_refused_and_changes_no_state(full_robot, monkeypat
         return step._replace(qdot=step.qdot * math.nan)
 
     monkeypatch.setattr(ctrl, "_step", poisoned)
+    monkeypatch.setattr(ctrl, "_compiled", lambda *args: None)  # the general path
+    with pytest.raises(robin_pin.ConfigurationError, match="non-finite joint command"):
+        ctrl.step(q, np.array([0.02, 0, 0, 0, 0]), 0.01)
+    np.testing.assert_array_equal(ctrl._last_q, saved.last_q)
+    for kept, before in zip(ctrl._kept, saved.kept, strict=True):
+        np.testing.assert_array_equal(kept, before)
+
+
+def test_a_non_finite_compiled_step_is_refused_and_changes_no_state(full_robot, monkeypatch):
+    """The one-call compiled step reports a non-finite result (status 7, after undoing
+    what it wrote): the step raises and the controller keeps its state."""
+    ctrl = robin_pin.JogController(full_robot, R)
+    q = ctrl.step(full_robot.q0, np.array([0.02, 0, 0, 0, 0]), 0.01).q
+    saved = ctrl._save()
+
+    class Poisoned:
+        def step(self, *args):
+            out_q, out_qdot = args[10:12]  # what the core writes for a non-finite result
+            out_q[:], out_qdot[:] = math.nan, math.nan
+            return (7, *[0.0] * 14)
+
+    monkeypatch.setattr(ctrl, "_core", Poisoned())
     with pytest.raises(robin_pin.ConfigurationError, match="non-finite joint command"):
         ctrl.step(q, np.array([0.02, 0, 0, 0, 0]), 0.01)
     np.testing.assert_array_equal(ctrl._last_q, saved.last_q)
@@ -690,7 +712,7 @@ def test_copies_step_like_the_original(full_robot, mounted_alternative, how):
     import pickle
 
     duplicate = copy.deepcopy if how == "deepcopy" else lambda c: pickle.loads(pickle.dumps(c))
-    obstacles = [robin_pin.CircularObstacle(0.2, 0.4, 0.05)]
+    obstacles = [robin_pin.Inlet(0.2, 0.4, 0.05)]
     for original in (
         robin_pin.JogController(full_robot, R, obstacles, joint_limit_gain=0.1),
         robin_pin.alternative_controller(mounted_alternative),
@@ -856,7 +878,7 @@ def test_every_setting_at_an_end_of_its_range_steps_finitely(full_robot, end):
             weld_cap=pick(checks.DISTANCE) if not top else 0.05,
         ),
     }
-    obstacles = [robin_pin.CircularObstacle(0.35, 0.35, 0.05, weight=pick(checks.GAIN))]
+    obstacles = [robin_pin.Inlet(0.35, 0.35, 0.05, weight=pick(checks.GAIN))]
     ctrl = robin_pin.JogController(full_robot, R, obstacles, **kwargs)
     rng = np.random.default_rng(3 if top else 4)
     q = full_robot.q0.copy()
@@ -931,12 +953,12 @@ def test_task_limits_are_taken_and_checked(full_robot):
 def test_copies_do_not_see_later_changes_to_the_callers_arguments(full_robot):
     import copy
 
-    obstacles = [robin_pin.CircularObstacle(0.2, 0.4, 0.05)]
+    obstacles = [robin_pin.Inlet(0.2, 0.4, 0.05)]
     locked, weights = ["joint_5"], np.full(5, 2.0)
     original = robin_pin.JogController(
         full_robot, R, obstacles, locked_joints=locked, height_weights=weights
     )
-    obstacles.append(robin_pin.CircularObstacle(-0.1, 0.45, 0.04))
+    obstacles.append(robin_pin.Inlet(-0.1, 0.45, 0.04))
     locked.append("joint_3")
     weights[:] = 1e300
     twin = copy.deepcopy(original)

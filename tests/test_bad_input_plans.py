@@ -21,8 +21,9 @@ import pytest
 
 import robin_pin
 from robin_pin import inlet
-from robin_pin.clearance import ClearanceGuard, Environment, Inlet
+from robin_pin.clearance import ClearanceGuard, Environment
 from robin_pin.exceptions import ParameterError, RobinError, ScenarioError
+from robin_pin.plant import Inlet
 from robin_pin.scenario import MAX_FILE_BYTES, first_overlap, load_scenario, overlap
 from robin_pin.scene import Box, Cylinder
 from robin_pin.weld import (
@@ -151,9 +152,7 @@ def test_the_heading_bound_at_load_is_a_lower_bound_of_the_plan(welds):
         assert turn == pytest.approx(2 * math.pi if weld.kind == "saddle" else 0.0)
     # a saddle starting (and ending) inside another inlet: ends dropped, no bound
     geometry = dataclasses.replace(saddle.geometry, start_deg=-90.0)
-    blocker = robin_pin.CircularObstacle(
-        l=saddle.geometry.l, z=saddle.geometry.z - 0.05 - 0.055, radius=0.02
-    )
+    blocker = robin_pin.Inlet(l=saddle.geometry.l, z=saddle.geometry.z - 0.05 - 0.055, radius=0.02)
     weld = dataclasses.replace(saddle, geometry=geometry)
     assert heading_turn(weld, sc.pipe_radius, (*sc.obstacles, blocker), st.spacing) == 0.0
 
@@ -521,14 +520,14 @@ def test_library_errors_while_building_the_controller_name_file_and_key(tmp_path
         ("duration = 2.0", "duration = 1e6", r"script\[0\].duration = 1000000.0 is outside"),
         ("xdot = [0.0, 0.0, 0.0, 0.0]", "xdot = [1e300, 0.0, 0.0, 0.0]", r"script\[0\].xdot\[0\]"),
         ('q = "home"', "q = [1e300]", r"start.q\[0\] = 1e\+300 is outside its range"),
-        ("l = -0.17", "l = 1e300", r"obstacles\[0\]: obstacle l = 1e\+300 is outside"),
+        ("l = -0.17", "l = 1e300", r"obstacles\[0\]: inlet l = 1e\+300 is outside"),
         ("weight", "", ""),
     ],
 )
 def test_scenario_values_out_of_range_are_named(tmp_path, old, new, match):
     if old == "weight":
         text = edit(SEED, "radius = 0.05", "radius = 0.05\nweight = 1e300")
-        match = r"obstacles\[0\]: obstacle weight = 1e\+300 is outside"
+        match = r"obstacles\[0\]: inlet weight = 1e\+300 is outside"
     else:
         text = edit(SEED, old, new)
     with pytest.raises(ScenarioError, match=match):
@@ -558,16 +557,16 @@ def test_scene_values_out_of_range_are_refused():
     [
         ({"inlet_height": 1e308}, r"inlet_height = 1e\+308 is outside its range \[0.001, 10\] m"),
         ({"inlet_height": 1e-9}, r"inlet_height = 1e-09 is outside its range"),
-        ({"pipe_length": 1e300}, r"pipe_length = 1e\+300 is outside its range"),
+        ({"pipe_length": 1e300}, r"pipe length = 1e\+300 is outside its range"),
     ],
 )
 def test_environment_refuses_values_out_of_range(kwargs, match):
     with pytest.raises(ParameterError, match=match):
-        Environment(R, [robin_pin.CircularObstacle(0.1, 0.6, 0.05)], **kwargs)
+        Environment(R, [robin_pin.Inlet(0.1, 0.6, 0.05)], **kwargs)
 
 
 def test_environment_refuses_a_pipe_radius_out_of_range():
-    with pytest.raises(ParameterError, match=r"pipe_radius = 1e\+300 is outside"):
+    with pytest.raises(ParameterError, match=r"pipe radius = 1e\+300 is outside"):
         Environment(1e300)
     with pytest.raises(ParameterError, match=r"inlet height = 1e\+300 is outside"):
         Inlet(0.0, 0.5, 0.05, height=1e300)
@@ -620,7 +619,7 @@ def random_obstacles(rng: random.Random, count: int, radius: float, spread: floa
     out = []
     for _ in range(count):
         out.append(
-            robin_pin.CircularObstacle(
+            robin_pin.Inlet(
                 rng.uniform(-math.pi * radius, math.pi * radius),
                 rng.uniform(-spread, spread),
                 min(radius, rng.choice(sizes) * rng.uniform(1.0, 2.0)),
@@ -643,13 +642,13 @@ def test_overlap_check_agrees_with_the_brute_force(seed):
 
 def test_overlap_check_agrees_on_crowded_and_touching_circles():
     # all at one spot (crowded cells: the bisection), touching in a row, across the seam
-    same = tuple(robin_pin.CircularObstacle(0.1, 0.3, 0.01) for _ in range(200))
+    same = tuple(robin_pin.Inlet(0.1, 0.3, 0.01) for _ in range(200))
     assert first_overlap(same, R) == brute_force(same, R) == (0, 1)
-    row = tuple(robin_pin.CircularObstacle(-0.6 + 0.02 * k, 0.3, 0.01) for k in range(60))
+    row = tuple(robin_pin.Inlet(-0.6 + 0.02 * k, 0.3, 0.01) for k in range(60))
     assert first_overlap(row, R) == brute_force(row, R)
     seam = (
-        robin_pin.CircularObstacle(math.pi * R - 0.005, 0.3, 0.01),
-        robin_pin.CircularObstacle(-math.pi * R + 0.005, 0.3, 0.01),
+        robin_pin.Inlet(math.pi * R - 0.005, 0.3, 0.01),
+        robin_pin.Inlet(-math.pi * R + 0.005, 0.3, 0.01),
     )
     assert first_overlap(seam, R) == brute_force(seam, R) == (0, 1)
     rng = random.Random(3)
@@ -663,7 +662,7 @@ def grid_obstacles(count: int, radius: float = R):
     columns = 60
     width = 2 * math.pi * radius / columns
     return tuple(
-        robin_pin.CircularObstacle(
+        robin_pin.Inlet(
             -math.pi * radius + (k % columns + 0.5) * width, 3.0 + 0.025 * (k // columns), 0.01
         )
         for k in range(count)
@@ -676,7 +675,7 @@ def test_overlap_check_of_10000_obstacles_is_near_linear(tmp_path):
     assert first_overlap(obstacles, R) is None
     assert time.perf_counter() - start < 2.0  # the brute force: about 18 s
     # one tiny and many large, and the other way round: still fast
-    mixed = (*obstacles[:5000], robin_pin.CircularObstacle(0.0, -3.0, 0.2))
+    mixed = (*obstacles[:5000], robin_pin.Inlet(0.0, -3.0, 0.2))
     start = time.perf_counter()
     assert first_overlap(mixed, R) is None
     assert time.perf_counter() - start < 2.0

@@ -16,9 +16,9 @@ from robin_pin.clearance import (
     PIPE,
     ClearanceModel,
     Environment,
-    Inlet,
     inlet_placement,
 )
+from robin_pin.plant import Inlet
 from robin_pin.programs import clearance as report_program
 
 R = 0.203
@@ -292,15 +292,15 @@ def test_failed_query_is_recomputed(full_robot, environment):
 @pytest.mark.parametrize(
     ("args", "kwargs", "match"),
     [
-        ((-0.2,), {}, "pipe_radius"),
-        ((math.nan,), {}, "pipe_radius"),
-        (("0.2",), {}, "pipe_radius"),
-        ((True,), {}, "pipe_radius"),
+        ((-0.2,), {}, "pipe radius"),
+        ((math.nan,), {}, "pipe radius"),
+        (("0.2",), {}, "pipe radius"),
+        ((True,), {}, "pipe radius"),
         ((R, [Inlet(0.0, 0.0, 0.3)]), {}, r"inlets\[0\].radius"),
         ((R, [object()]), {}, r"inlets\[0\]"),
         ((R, Inlet(0.0, 0.0, 0.1)), {}, "sequence"),
-        ((R,), {"pipe_length": 0.0}, "pipe_length"),
-        ((R,), {"pipe_length": math.inf}, "pipe_length"),
+        ((R,), {"pipe_length": 0.0}, "pipe length"),
+        ((R,), {"pipe_length": math.inf}, "pipe length"),
         ((R,), {"inlet_height": -1.0}, "inlet_height"),
     ],
 )

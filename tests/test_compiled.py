@@ -327,3 +327,49 @@ def test_settings_changed_between_steps_are_checked(full_robot):
         controller.corrector = 1
     controller.feedback_gain = 5  # an int is taken as a float
     assert type(controller.feedback_gain) is float and controller.feedback_gain == 5.0
+
+
+class Free:
+    """A guard that never slows: a controller with it takes the general path (Python
+    orchestration of the compiled pieces) instead of the one-call compiled step."""
+
+    def check(self, q, q_next):
+        return robin_pin.jog.GuardReport(1.0, np.inf, "")
+
+
+@pytest.mark.parametrize("kind", ["h_down", "z_across", "random", "full_turn"])
+def test_the_one_call_step_equals_the_general_path_in_3d(kind):
+    """Generated scenarios where the 3D layer slows and halts (dampers resolved in the null
+    space, by bisection, halts) and the acceleration limits act: the one-call compiled step
+    and the general path give the same steps (1e-12) and the same safety reports."""
+    import scenario_family
+
+    from robin_pin.scenario import parse_scenario
+
+    raw = scenario_family.family(seed=23, count=1, kinds=(kind,))[0]
+    scenario = parse_scenario(raw, raw["name"])
+    robot = scenario.load_robot()
+    fast, general = scenario.controller(robot), scenario.controller(robot, guard=Free())
+    assert fast._core is not None
+    q = scenario.start_configuration(robot)
+    commands = [s.xdot for s in scenario.script for _ in range(round(s.duration / scenario.dt))]
+    slowed = accelerated = 0
+    for xdot in commands[:400]:
+        a, b = fast.step(q, xdot, scenario.dt), general.step(q, xdot, scenario.dt)
+        for name in FIELDS:
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-12)
+        assert a.limited_joints == b.limited_joints
+        sa, sb = a.safety, b.safety
+        assert (sa.halted, sa.reason, sa.closest, sa.task_limited) == (
+            sb.halted, sb.reason, sb.closest, sb.task_limited,
+        )  # fmt: skip
+        assert (sa.acceleration_limited, sa.heading_singular) == (
+            sb.acceleration_limited, sb.heading_singular,
+        )  # fmt: skip
+        np.testing.assert_allclose(sa.scale, sb.scale, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(sa.clearance, sb.clearance, rtol=0, atol=1e-12)
+        slowed += sa.slowed
+        accelerated += sa.acceleration_limited
+        q = a.q
+    if kind == "h_down":  # the layer did work on this run
+        assert slowed > 0 and accelerated > 0

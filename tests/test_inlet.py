@@ -1,6 +1,6 @@
 """The exact inlet envelope in the developed view (robin_pin.inlet), checked against 3D
-geometry, coal and finite differences; and the proposed InletObstacle terms, end to end
-through the robot's kinematics (the check the Objective's InletObstacle must pass)."""
+geometry, coal and finite differences; and the proposed exact-envelope terms, end to end
+through the robot's kinematics (the check the Objective's exact-envelope Inlet must pass)."""
 
 from __future__ import annotations
 
@@ -16,10 +16,11 @@ from finite_difference import numerical_jacobian
 import robin_pin
 from robin_pin import inlet
 from robin_pin import objective as objective_module
-from robin_pin.clearance import Environment, Inlet
+from robin_pin.clearance import Environment
 from robin_pin.developed_view import point_coordinates, point_gradient, wrap_l
 from robin_pin.kinematics import frame_jacobians, frame_placements
 from robin_pin.model import EXTREMAL_FRAMES
+from robin_pin.plant import Inlet
 
 R = 0.203
 CASES = [(0.1, 0.0, 0.0), (0.6, 0.1, 0.62), (1.0, -0.17, 0.3), (0.6, 0.6, 0.0)]
@@ -310,9 +311,7 @@ def test_proposed_terms_reduce_to_the_circle_for_a_small_inlet(margin):
     )
     r = 0.005
     t = oracle.inlet_terms(points, 0.0, 0.0, r, R, margin=margin)
-    circle = objective_module.Objective(
-        R, [robin_pin.CircularObstacle(0.0, 0.0, r)], n_points=4, margin=margin
-    )
+    circle = objective_module.Objective(R, [Inlet(0.0, 0.0, r)], n_points=4, margin=margin)
     origins = np.array([surface_point(p[0], p[1], p[2]) for p in points])
     terms = circle.terms(origins)
     assert t.w1 < 0 and t.w3 < 0
@@ -359,19 +358,17 @@ def test_bad_input(call, match):
         call()
 
 
-# -- the Objective's InletObstacle, once it exists ---------------------------------------------
-
-InletObstacle = objective_module.InletObstacle
+# -- the Objective's exact-envelope Inlet ------------------------------------------------------
 
 
 def test_objective_inlet_obstacle_matches_the_proposed_terms(full_robot, rng):
-    """InletObstacle(l, z, radius, weight) in Objective: value and dw/dq equal the terms
-    proposed here, and dw/dq is the finite-difference derivative of w(q)."""
+    """Inlet(l, z, radius, weight=w, envelope="exact") in Objective: value and dw/dq equal
+    the terms proposed here, and dw/dq is the finite-difference derivative of w(q)."""
     weights = np.array([200.0, 150.0, 100.0, 100.0, 50.0])
     inlets = _inlets_over_the_arm(full_robot, full_robot.q0)
     obj = objective_module.Objective(
         R,
-        [InletObstacle(l0, z0, r, w) for l0, z0, r, w in inlets],
+        [Inlet(l0, z0, r, weight=w, envelope="exact") for l0, z0, r, w in inlets],
         h_star=0.08,
         n_points=5,
         height_weights=0.0,

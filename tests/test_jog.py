@@ -278,7 +278,7 @@ def test_bad_controller_arguments_are_named(full_robot):
         JogController(full_robot, RADIUS, points=("dh_4", "dh_99"))
     with pytest.raises(robin_pin.ParameterError, match="unknown joint 'joint_0'"):
         JogController(full_robot, RADIUS, locked_joints=("joint_0",))
-    with pytest.raises(robin_pin.ParameterError, match="obstacles must be CircularObstacle"):
+    with pytest.raises(robin_pin.ParameterError, match="obstacles must be Inlet"):
         JogController(full_robot, RADIUS, obstacles=[(0.1, 0.2, 0.05)])
 
 

@@ -9,7 +9,8 @@ from finite_difference import numerical_jacobian
 
 import robin_pin
 from robin_pin.jog import JogController
-from robin_pin.objective import CircularObstacle, Objective
+from robin_pin.objective import Objective
+from robin_pin.plant import Inlet
 
 RADIUS = 0.203
 
@@ -52,9 +53,7 @@ def obstacles_near_the_arm(ctrl, q, rng, count=3):
         i = rng.integers(len(points) - 1)
         centre = points[i, :2] + rng.uniform(0, 1) * (points[i + 1, :2] - points[i, :2])
         centre = centre + rng.normal(scale=0.02, size=2)
-        out.append(
-            CircularObstacle(centre[0], centre[1], rng.uniform(0.02, 0.08), rng.uniform(0.5, 2))
-        )
+        out.append(Inlet(centre[0], centre[1], rng.uniform(0.02, 0.08), weight=rng.uniform(0.5, 2)))
     return out
 
 
@@ -108,7 +107,7 @@ def test_gradient_matches_finite_differences(full_robot, rng):
 
 
 def test_report_form_is_zero_outside_and_margin_pushes_before_contact():
-    obstacle = CircularObstacle(0.0, 0.0, 0.05, 1.0)
+    obstacle = Inlet(0.0, 0.0, 0.05, weight=1.0)
     origin = np.array([[RADIUS + 0.08, 0.0, 0.06]])  # 6 cm from the centre, outside r
     report = Objective(RADIUS, [obstacle], 0.08, n_points=1, margin=0.0)
     early = Objective(RADIUS, [obstacle], 0.08, n_points=1, margin=0.02)
@@ -121,7 +120,7 @@ def test_report_form_is_zero_outside_and_margin_pushes_before_contact():
 
 def test_distances_wrap_round_the_pipe():
     edge = np.pi * RADIUS
-    obstacle = CircularObstacle(edge - 0.01, 0.0, 0.05)
+    obstacle = Inlet(edge - 0.01, 0.0, 0.05)
     phi = -np.pi + 0.01 / RADIUS  # l = -pi R + 0.01: 2 cm from the obstacle the short way
     origin = np.array([[(RADIUS + 0.05) * np.cos(phi), (RADIUS + 0.05) * np.sin(phi), 0.0]])
     terms = Objective(RADIUS, [obstacle], 0.05, n_points=1, margin=0.0).terms(origin)
@@ -131,16 +130,16 @@ def test_distances_wrap_round_the_pipe():
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"radius": -0.05}, "obstacle radius = -0.05 is outside its range"),
-        ({"weight": -1.0}, "obstacle weight = -1.0 is outside its range"),
-        ({"l": float("nan")}, "obstacle l must be finite, got nan"),
-        ({"z": "0"}, "obstacle z must be a real number"),
+        ({"radius": -0.05}, "inlet radius = -0.05 is outside its range"),
+        ({"weight": -1.0}, "inlet weight = -1.0 is outside its range"),
+        ({"l": float("nan")}, "inlet l must be finite, got nan"),
+        ({"z": "0"}, "inlet z must be a real number"),
     ],
 )
 def test_bad_obstacles_are_named(kwargs, match):
     values = {"l": 0.0, "z": 0.0, "radius": 0.05, **kwargs}
     with pytest.raises(robin_pin.ParameterError, match=match):
-        CircularObstacle(**values)
+        Inlet(**values)
 
 
 def test_bad_weights_are_named(full_robot):

@@ -68,7 +68,7 @@ time_steps = st.one_of(st.sampled_from([1e-3, 0.004, 0.02]), st.floats(1e-4, 0.0
 def obstacles(radius: float):
     return st.lists(
         st.builds(
-            robin_pin.CircularObstacle,
+            robin_pin.Inlet,
             l=st.floats(-math.pi * radius, math.pi * radius),
             z=st.floats(-0.3, 1.5),
             radius=st.floats(0.005, min(0.25, radius)),  # a branch is no wider than the pipe

@@ -384,8 +384,8 @@ def test_result_helpers(replay, configurations):
 
 def test_inlets_of_scenario_obstacles():
     obstacles = (
-        robin_pin.CircularObstacle(0.1, 0.3, 0.05),
-        robin_pin.InletObstacle(-0.2, 0.4, 0.06, weight=2.0, height=0.3),
+        robin_pin.Inlet(0.1, 0.3, 0.05),
+        robin_pin.Inlet(-0.2, 0.4, 0.06, weight=2.0, height=0.3, envelope="exact"),
     )
     assert inlets_of(obstacles) == ((0.1, 0.3, 0.05, 0.5), (-0.2, 0.4, 0.06, 0.3))
 

@@ -20,8 +20,8 @@ from robin_pin.scene import Box, Cylinder
 RADIUS = 0.203
 DT = 0.004
 SEED_INLETS = [
-    robin_pin.CircularObstacle(-0.17, 0.30, 0.05),
-    robin_pin.CircularObstacle(0.10, 0.62, 0.06),
+    robin_pin.Inlet(-0.17, 0.30, 0.05),
+    robin_pin.Inlet(0.10, 0.62, 0.06),
 ]
 
 
@@ -205,7 +205,7 @@ def test_jog_down_halts_at_the_surface_and_can_jog_away(full_robot):
 def test_full_turn_is_done_by_the_rail(full_robot):
     """A full turn round the pipe at the fastest l speed the rail carries: the arm's own
     winding (probe angle minus rail angle) stays below 0.2 rad, no body in the pipe."""
-    far_inlets = [robin_pin.CircularObstacle(0.3, 0.75, 0.06)]
+    far_inlets = [robin_pin.Inlet(0.3, 0.75, 0.06)]
     controller = robin_pin.JogController(full_robot, RADIUS, far_inlets, height_weights=20.0)
     speed = float(full_robot.model.velocityLimit[0]) * 0.999 * RADIUS
     q = full_robot.q0.copy()

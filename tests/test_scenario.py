@@ -89,7 +89,7 @@ BAD_EDITS = {
     "wrong type": (("h_star = 0.07", 'h_star = "low"'), "controller.h_star must be float"),
     "bool for float": (("dt = 0.005", "dt = true"), "controller.dt must be float, got True"),
     "nan": (("radius = 0.04", "radius = nan"), r"obstacles\[0\].radius must be finite"),
-    "negative radius": (("radius = 0.04", "radius = -0.04"), r"obstacles\[0\]: obstacle radius"),
+    "negative radius": (("radius = 0.04", "radius = -0.04"), r"obstacles\[0\]: inlet radius"),
     "obstacle key": (("l = 0.05\n", ""), r"obstacles\[0\]: missing key 'l'"),
     "zero duration": (("duration = 1.0", "duration = 0.0"), r"script\[0\].duration must be > 0"),
     "xdot size": (("[0.02, 0.0, 0.0, 0.1]", "[0.02, 0.0]"), "xdot has 2 values; this mode takes 4"),

@@ -344,19 +344,50 @@ def test_bad_scene_is_named(tmp_path, scene, match):
 
 def test_obstacle_height(tmp_path):
     default = load_scenario(developed(tmp_path)).obstacles[0]
-    assert default.height == robin_pin.CircularObstacle(0.0, 0.0, 0.1).height == 0.5
+    assert default.height == robin_pin.Inlet(0.0, 0.0, 0.1).height == 0.5
+    assert default.envelope == "circle"
     tall = OBSTACLE + "height = 1.25\n" + OBSTACLE.replace("-0.17", "0.1") + "height = 2\n"
     tall += 'shape = "inlet"\n'
     first, second = load_scenario(developed(tmp_path, tall)).obstacles
     assert first.height == 1.25 and second.height == 2.0
-    assert isinstance(second, robin_pin.InletObstacle)
+    assert first.envelope == "circle" and second.envelope == "exact"
+
+
+@pytest.mark.parametrize(
+    ("keys", "envelope"),
+    [
+        ("", "circle"),
+        ('envelope = "circle"\n', "circle"),
+        ('envelope = "exact"\n', "exact"),
+        ('shape = "circle"\n', "circle"),
+        ('shape = "inlet"\n', "exact"),
+        ('shape = "inlet"\nenvelope = "exact"\n', "exact"),
+    ],
+)
+def test_obstacle_envelope_and_its_older_key_shape(tmp_path, keys, envelope):
+    (obstacle,) = load_scenario(developed(tmp_path, OBSTACLE + keys)).obstacles
+    assert obstacle == robin_pin.Inlet(-0.17, 0.30, 0.05, envelope=envelope)
+
+
+@pytest.mark.parametrize(
+    ("keys", "match"),
+    [
+        ('envelope = "inlet"\n', r"obstacles\[0\].envelope 'inlet' is not one of circle, exact"),
+        ('shape = "exact"\n', r"obstacles\[0\].shape 'exact' is not one of circle, inlet"),
+        ("envelope = 1\n", r"obstacles\[0\].envelope must be str"),
+        ('shape = "circle"\nenvelope = "exact"\n', r"obstacles\[0\]: shape 'circle' and envelope"),
+    ],
+)
+def test_bad_obstacle_envelope_is_named(tmp_path, keys, match):
+    with pytest.raises(robin_pin.ScenarioError, match=match):
+        load_scenario(developed(tmp_path, OBSTACLE + keys))
 
 
 @pytest.mark.parametrize(
     ("height", "match"),
     [
-        ("0.0", r"obstacles\[0\]: obstacle height = 0.0 is outside its range"),
-        ("-1.0", r"obstacles\[0\]: obstacle height = -1.0 is outside its range"),
+        ("0.0", r"obstacles\[0\]: inlet height = 0.0 is outside its range"),
+        ("-1.0", r"obstacles\[0\]: inlet height = -1.0 is outside its range"),
         ("1e400", r"obstacles\[0\].height must be finite"),
         ("1" * 400, r"obstacles\[0\].height = 1{10}.* is outside its range \[0.001, 10\] m"),
         ("nan", r"obstacles\[0\].height must be finite"),

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import robin_pin
-from robin_pin.objective import CircularObstacle
+from robin_pin.plant import Inlet
 from robin_pin.viewer import MeshcatServer, RobinViewer, ViewerError
 
 R = robin_pin.default_parameters()["pipe_radius"]
@@ -183,7 +183,7 @@ def test_server_host_must_be_loopback():
 def test_display_returns_the_objective_terms(full_robot):
     placement = full_robot.framePlacement(full_robot.q0, full_robot.model.getFrameId("dh_8"))
     l = R * float(np.arctan2(placement.translation[1], placement.translation[0]))
-    on = CircularObstacle(l, float(placement.translation[2]), 0.05)
+    on = Inlet(l, float(placement.translation[2]), 0.05)
     with RobinViewer(full_robot, R, [on], h_star=0.08, verbose=False, trail_length=3) as viewer:
         terms = viewer.terms
         assert terms.point_clearance.shape == (5, 1)

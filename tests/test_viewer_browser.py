@@ -18,7 +18,7 @@ import zmq
 
 import robin_pin
 from robin_pin.developed_view import point_coordinates
-from robin_pin.objective import CircularObstacle
+from robin_pin.plant import Inlet
 from robin_pin.viewer import RobinViewer, save_animation_html
 
 BROWSER = Path(os.environ.get("ROBIN_CHROMIUM", "/usr/lib/chromium/chromium-headless-shell"))
@@ -149,13 +149,13 @@ def test_live_scene_renders_and_moves(full_robot, page):
 
 def test_warning_colour_when_inside_an_obstacle(full_robot, page):
     points = _developed(full_robot, "dh_8")
-    far = CircularObstacle(points[0] + 0.6, points[1], 0.06)
+    far = Inlet(points[0] + 0.6, points[1], 0.06)
     with RobinViewer(full_robot, R, [far], verbose=False) as viewer:
         page.goto(viewer.url)
         page.wait_for_function(SCENE_READY)
         assert _masks(_screenshot(page))["red"].sum() == 0
         assert viewer.terms is not None and viewer.terms.min_clearance > 0
-    on = CircularObstacle(points[0], points[1], 0.06)
+    on = Inlet(points[0], points[1], 0.06)
     with RobinViewer(full_robot, R, [on], verbose=False) as viewer:
         assert viewer.terms.min_clearance < 0
         page.goto(viewer.url)
@@ -188,7 +188,7 @@ def test_static_html_renders_offline(full_robot, page, tmp_path):
 def test_animation_html_plays_the_trajectory(full_robot, page, tmp_path):
     points = _developed(full_robot, "dh_8")
     # the arm sweeps round the pipe on the rail into an obstacle 0.6 m of arc away
-    obstacle = CircularObstacle(points[0] + 0.6, points[1], 0.07)
+    obstacle = Inlet(points[0] + 0.6, points[1], 0.07)
     trajectory = [full_robot.q0 + np.r_[s, np.zeros(12)] for s in np.linspace(0.0, 3.0, 31)]
     path = save_animation_html(
         full_robot, trajectory, tmp_path / "run.html", 0.1, pipe_radius=R, obstacles=[obstacle]

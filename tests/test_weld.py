@@ -127,7 +127,7 @@ def test_raster_covers_the_band_in_strokes_across_the_weld():
 
 
 def test_path_points_inside_an_inlet_are_blocked_and_bypassed():
-    inlet = robin_pin.CircularObstacle(0.10, 0.62, 0.06)
+    inlet = robin_pin.Inlet(0.10, 0.62, 0.06)
     weld = Weld("through", LongitudinalWeld(0.10, 0.50, 0.75), standoff=0.0)
     path = plan_path(weld, R, [inlet], spacing=5e-4, clearance=0.01)
     d = np.hypot(path.x[:, 0] - 0.10, path.x[:, 1] - 0.62)

@@ -27,15 +27,7 @@ import pinocchio as pin
 
 from robin_pin import inlet as inlet_math
 from robin_pin.checks import LENGTH
-from robin_pin.clearance import (
-    DEFAULT_INLET_HEIGHT,
-    DEFAULT_PIPE_LENGTH,
-    PIPE,
-    PIPE_LENGTH,
-    ClearanceModel,
-    ClearanceTrace,
-    Environment,
-)
+from robin_pin.clearance import PIPE, ClearanceModel, ClearanceTrace, Environment
 from robin_pin.exceptions import ParameterError, RobinError
 from robin_pin.output import (
     Batch,
@@ -52,6 +44,7 @@ from robin_pin.output import (
     write_atomic,
     write_rows,
 )
+from robin_pin.plant import DEFAULT_INLET_HEIGHT, DEFAULT_PIPE_LENGTH, PIPE_LENGTH
 from robin_pin.runs import (
     Run,
     RunInterrupted,

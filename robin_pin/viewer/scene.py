@@ -4,7 +4,7 @@ Everything is drawn under ``/meshcat/robin``, whose transform only shifts frame 
 world, z_0 the pipe axis) so that the middle of the picture is at the origin of the orbit
 camera. Around the robot (drawn by Pinocchio's visualizer, not here): the main pipe
 (translucent cylinder of radius R along z_0), one branch cylinder per
-:class:`~robin_pin.objective.CircularObstacle` (its axis radial at phi0 = l / R, its radius
+:class:`~robin_pin.plant.Inlet` (its axis radial at phi0 = l / R, its radius
 the obstacle radius) with the obstacle circle wrapped onto the pipe surface, and optionally
 the h* band (a translucent cylinder of radius R + h*). Beside the pipe stands the developed
 view: the unrolled surface, 2 pi R wide (l, to the right) and the pipe's length high (z, at
@@ -28,7 +28,8 @@ import pinocchio as pin
 
 from robin_pin.developed_view import developed_view, point_coordinates, wrap_l
 from robin_pin.exceptions import SingularityError
-from robin_pin.objective import CircularObstacle, Objective, ObjectiveTerms
+from robin_pin.objective import Objective, ObjectiveTerms
+from robin_pin.plant import Inlet
 from robin_pin.viewer._meshcat import meshcat, mg
 from robin_pin.viewer.geometry import annulus, homogeneous, link_transforms, rgb, rotation_y_to
 
@@ -80,7 +81,7 @@ class Scene:
         self.root = vis["robin"]
         self.model, self.data = model, data
         self.objective = objective
-        self.obstacles: tuple[CircularObstacle, ...] = objective.obstacles
+        self.obstacles: tuple[Inlet, ...] = objective.obstacles
         self.point_ids, self.probe_id = point_ids, probe_id
         self.radius = objective.radius
         self.h_star = h_star
@@ -195,7 +196,7 @@ class Scene:
         probe["head"].set_object(mg.Cylinder(0.15 * R, radiusTop=0.0, radiusBottom=0.06 * R), basic)
         probe["head"].set_transform(homogeneous(np.eye(3), [0.0, arrow + 0.075 * R, 0.0]))
 
-    def _build_obstacle(self, j: int, obstacle: CircularObstacle) -> None:
+    def _build_obstacle(self, j: int, obstacle: Inlet) -> None:
         """Inlet ``j``: its branch pipe, its circle on the pipe surface, and its disc and
         ring in the developed view."""
         R, r = self.radius, obstacle.radius

@@ -33,7 +33,8 @@ from robin_pin.developed_view import check_radius
 from robin_pin.exceptions import ConfigurationError, ParameterError
 from robin_pin.kinematics import check_vector, frame_id
 from robin_pin.model import EXTREMAL_FRAMES, default_parameters
-from robin_pin.objective import CircularObstacle, Objective, ObjectiveTerms
+from robin_pin.objective import Objective, ObjectiveTerms
+from robin_pin.plant import Inlet
 from robin_pin.viewer._meshcat import MeshcatVisualizer, meshcat
 from robin_pin.viewer.animation import keyframes
 from robin_pin.viewer.channel import ANSWER, ANSWER_TIMEOUT, Channel
@@ -67,8 +68,8 @@ class RobinViewer:
     Parameters:
 
     - ``robot``: a ``pin.RobotWrapper`` (:func:`robin_pin.load`), drawn from its visual model;
-    - ``pipe_radius`` R [m] (default: the description's); ``obstacles``: circular obstacles
-      in the developed view (l, z, radius) [m], drawn as branch pipes; ``h_star`` h* [m]:
+    - ``pipe_radius`` R [m] (default: the description's); ``obstacles``: the inlets
+      (:class:`robin_pin.plant.Inlet`: l, z, radius [m]), drawn as branch pipes; ``h_star`` h* [m]:
       draws the band at R + h* when given;
     - ``pipe_length`` [m] and ``pipe_centre`` z [m] of the drawn pipe (default: centred on
       the home posture's extremal points and the obstacles); ``branch_length`` [m] of the
@@ -100,7 +101,7 @@ class RobinViewer:
         self,
         robot: pin.RobotWrapper,
         pipe_radius: float | None = None,
-        obstacles: Sequence[CircularObstacle] = (),
+        obstacles: Sequence[Inlet] = (),
         h_star: float | None = None,
         *,
         pipe_length: float = 1.5,
@@ -143,7 +144,7 @@ class RobinViewer:
             n_points=len(self.point_ids),
             margin=0.0,
         )
-        self.obstacles: tuple[CircularObstacle, ...] = self.objective.obstacles
+        self.obstacles: tuple[Inlet, ...] = self.objective.obstacles
         self.data = self.model.createData()
         home = robot.q0 if getattr(robot, "q0", None) is not None else pin.neutral(self.model)
         if pipe_centre is None:

@@ -13,7 +13,7 @@ import pinocchio as pin
 
 from robin_pin.developed_view import point_coordinates, wrap_l
 from robin_pin.exceptions import RobinError
-from robin_pin.objective import CircularObstacle
+from robin_pin.plant import Inlet
 
 #: Links whose 3D contact with the main pipe is not a collision: the probe holder.
 PROBE_LINKS: tuple[str, ...] = ("ee",)
@@ -74,7 +74,7 @@ def chain_clearances(
     model: pin.Model,
     qs: np.ndarray,
     pipe_radius: float,
-    obstacles: Sequence[CircularObstacle],
+    obstacles: Sequence[Inlet],
     frames: Sequence[str] = CHAIN_FRAMES,
 ) -> Clearances:
     """Developed-view clearances of the chain ``frames`` to the inlet circles along the

@@ -21,8 +21,8 @@ from robin_pin.checks import (
     Range,
 )
 from robin_pin.exceptions import ParameterError, RobinError, ScenarioError
-from robin_pin.objective import CircularObstacle
 from robin_pin.output import write_rows
+from robin_pin.plant import Inlet
 from robin_pin.scenario import parse_scenario, read_scenario_file, show, typed
 from robin_pin.weld.bounds import (
     HEADING_TOLERANCE_DEG,
@@ -230,7 +230,7 @@ def _saddle_centre(where: str, v: dict[str, Any], obstacles) -> tuple[float, flo
     return v["l"], v["z"], v["branch_radius"]
 
 
-def _weld(source: str, key: str, table: Any, obstacles: Sequence[CircularObstacle]) -> Weld:
+def _weld(source: str, key: str, table: Any, obstacles: Sequence[Inlet]) -> Weld:
     if not isinstance(table, dict):
         raise ScenarioError(f"{source}: {key} must be a table, got {show(table)}")
     for name in ("name", "kind"):

@@ -20,7 +20,7 @@ from robin_pin.checks import (
 from robin_pin.developed_view import unwrap_l
 from robin_pin.exceptions import ParameterError, ScenarioError
 from robin_pin.jog import JogController
-from robin_pin.objective import CircularObstacle
+from robin_pin.plant import Inlet
 from robin_pin.safety_report import CONTACT_DEPTH
 from robin_pin.scenario import show
 from robin_pin.weld.bounds import (
@@ -105,7 +105,7 @@ class Inspection:
     upper: np.ndarray
     velocity_limit: np.ndarray
     pipe_radius: float
-    obstacles: tuple[CircularObstacle, ...]
+    obstacles: tuple[Inlet, ...]
     l_offset: float = 0.0
 
     def centreline(self) -> Centreline:

@@ -20,7 +20,7 @@ from robin_pin.checks import (
 )
 from robin_pin.developed_view import unwrap_l, wrap_l
 from robin_pin.exceptions import ParameterError
-from robin_pin.objective import CircularObstacle
+from robin_pin.plant import Inlet
 from robin_pin.scenario import show
 from robin_pin.weld.bounds import ANGULAR_SPEED, MAX_SAMPLES, SPACING, _count, check_radius
 from robin_pin.weld.geometry import Centreline, ScanPattern, Weld, _approach_points
@@ -141,9 +141,7 @@ def _join(
     return l, z, alpha, u, inspect.astype(bool), tuple(sorted(set(breaks)))
 
 
-def _inside(
-    l, z, obstacles: Sequence[CircularObstacle], radius: float, inflate: float = 0.0
-) -> np.ndarray:
+def _inside(l, z, obstacles: Sequence[Inlet], radius: float, inflate: float = 0.0) -> np.ndarray:
     """Index of the first inlet circle, grown by ``inflate`` [m], containing each point (or
     on it), -1 outside all."""
     out = np.full(np.shape(l), -1)
@@ -154,7 +152,7 @@ def _inside(
     return out
 
 
-def _arc(a, b, obstacle: CircularObstacle, clearance: float, spacing: float, radius: float):
+def _arc(a, b, obstacle: Inlet, clearance: float, spacing: float, radius: float):
     """A transit arc from point a to point b (l, z) round an inlet, the shorter way, at least
     ``clearance`` outside its circle at the middle."""
     centre = np.array([obstacle.l, obstacle.z])
@@ -236,7 +234,7 @@ def _path_from(l, z, h, alpha, u, inspect, breaks, blocked, length, equivalent: 
 def plan_path(
     weld: Weld,
     pipe_radius: float,
-    obstacles: Sequence[CircularObstacle] = (),
+    obstacles: Sequence[Inlet] = (),
     spacing: float = 5e-4,
     clearance: float = 0.04,
 ) -> WeldPath:
@@ -270,7 +268,7 @@ def startup_path(
     x_to: np.ndarray,
     pipe_radius: float,
     approach: Sequence[tuple[float, float]] = (),
-    obstacles: Sequence[CircularObstacle] = (),
+    obstacles: Sequence[Inlet] = (),
     spacing: float = 5e-4,
     clearance: float = 0.04,
     equivalent_length: float = 0.1,

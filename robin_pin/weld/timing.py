@@ -14,7 +14,7 @@ from robin_pin.checks import (
     real,
 )
 from robin_pin.exceptions import ParameterError
-from robin_pin.objective import CircularObstacle
+from robin_pin.plant import Inlet
 from robin_pin.weld.bounds import ANGULAR_SPEED, PATH_ACCELERATION, _set
 from robin_pin.weld.geometry import Weld
 from robin_pin.weld.path import WeldPath, _inside
@@ -73,7 +73,7 @@ def time_law(path: WeldPath, law: TimeLaw) -> np.ndarray:
 def heading_turn(
     weld: Weld,
     pipe_radius: float,
-    obstacles: Sequence[CircularObstacle] = (),
+    obstacles: Sequence[Inlet] = (),
     spacing: float = 5e-4,
 ) -> float:
     """A lower bound [rad] of the heading change along the path of ``weld``

@@ -1,61 +1,18 @@
-// The compiled JOG step of a stack of developed-view tasks (robin_pin/jog.py): input checks,
-// developed view and its Jacobian (eq. 19-21), error with the held coordinates, objective
-// gradient (eq. 23-30), damped weighted solve within the limits (eq. 11), and one Newton
-// correction at the next configuration.
-#include <cmath>
-#include <limits>
+// The JOG plan of a stack of developed-view tasks and its Newton correction (jog.hpp), and
+// their Python bindings for JogController's general path.
+#include "jog.hpp"
 
-#include "common.hpp"
 #include "developed_view.hpp"
 #include "objective.hpp"
-#include "solver.hpp"
 
 namespace robin {
 namespace {
 
-// Status codes beyond those of the developed view (ON_AXIS 1, RADIAL_AXIS 2)
-constexpr int OVERFLOW_STATUS = 3, POINT_ON_AXIS = 4, BAD_INPUT = 5, CLIPPED = 6;
-// Rows of JogController._joints
-constexpr Eigen::Index LOWER = 0, UPPER = 1, VMAX = 2, VLIMIT = 3, MIDDLE = 4, HALF_RANGE2 = 5,
-                       JUMP = 6, METRIC = 7;
-constexpr double LIMIT_TOLERANCE = 1e-9;  // [rad] jog.LIMIT_TOLERANCE
-constexpr double COMMAND_LIMIT = 1e6;     // jog.COMMAND_LIMIT
-
-// A placement table (K, 12) of data.oMf read in place (any strides): rotation column-major
-// (9), translation (3).
-using Table = nb::ndarray<const double, nb::ndim<2>, nb::device::cpu>;
-
-// Origins and z axes (len(rows), 3) of the placements table[rows].
-std::tuple<Matrix, Matrix> origins_and_axes(const Table& table, IntIn rows, Eigen::Index count) {
-  auto view = table.view();
-  Matrix origins(count, 3), axes(count, 3);
-  for (Eigen::Index k = 0; k < count; ++k) {
-    for (Eigen::Index c = 0; c < 3; ++c) {
-      axes(k, c) = view(rows[k], 6 + c);  // the third column of the rotation
-      origins(k, c) = view(rows[k], 9 + c);
-    }
-  }
-  return {origins, axes};
-}
-
-}  // namespace
-
-// q is within jump dt (n,) of last in every joint.
-bool continues(VectorIn q, VectorIn last, VectorIn jump, double dt) {
-  for (Eigen::Index i = 0; i < q.size(); ++i) {
-    if (std::abs(q[i] - last[i]) > jump[i] * dt) return false;
-  }
-  return true;
-}
-
-struct CheckedInputs {
-  int status;      // 0, or BAD_INPUT: q or xdot not finite, q too far outside its limits
-  Vector clipped;  // q clipped to the limits
-  bool new_start;  // no last configuration, or a joint farther than the jump dt from it
-};
-
-CheckedInputs check_inputs(VectorIn q, VectorIn xdot, double tolerance, VectorIn last,
-                           MatrixIn joints, double dt) {
+// Status, q clipped to the limits, and whether this is a new start (no last configuration,
+// or a joint farther than the jump dt from it); status BAD_INPUT when q or xdot is not
+// finite or q is farther than tolerance outside its limits.
+std::tuple<int, Vector, bool> check_inputs(VectorIn q, VectorIn xdot, double tolerance,
+                                           VectorIn last, MatrixIn joints, double dt) {
   int status = 0;
   for (Eigen::Index k = 0; k < xdot.size(); ++k) {
     if (!std::isfinite(xdot[k])) status = BAD_INPUT;
@@ -73,139 +30,125 @@ CheckedInputs check_inputs(VectorIn q, VectorIn xdot, double tolerance, VectorIn
   return {status, clipped, new_start};
 }
 
-// What the plan found besides the in-place outputs (the Python tuple's scalars).
-struct PlanResult {
-  int status;
-  Vector state, error, q_next;
-  double sigma_min = 0.0, damping = 0.0, scale = 1.0, beta = 0.0, reach = 0.0;
-  bool movable = false, any_limited = false;
-  double shrink = 1.0;
-};
+// A placement table (K, 12) of data.oMf read in place (any strides): rotation column-major
+// (9), translation (3).
+using Table = nb::ndarray<const double, nb::ndim<2>, nb::device::cpu>;
 
-// JogController._plan for a stack of developed-view tasks: see _developed_view_step.
-PlanResult developed_view_step(
-    VectorIn q, VectorIn xdot, double dt, VectorIn last, bool tracking, VectorIn target,
-    bool held, double feedback_gain, double gain, double centring_gain, double threshold,
-    double max_damping, VectorOut reference, VectorOut previous, BoolOut jogged,
-    StridedMatrixIn joint_jacobians, BoolMatrixIn support, const Table& table, IntIn rows,
-    IntIn slots, IntIn kinds, VectorIn radii, Eigen::Index first_point, double radius,
-    double h_star, VectorIn k2, MatrixIn obstacles, MatrixIn weight, bool report_form,
-    double link_scale, MatrixIn joints, BoolIn locked, MatrixOut out_jac, BoolOut out_limited,
-    BoolOut out_free, MatrixOut out_inverse, VectorOut out_promised, VectorOut out_qdot) {
-  PlanResult result;
-  result.state = result.error = result.q_next = q;  // what a failed step returns
-  const CheckedInputs checked = check_inputs(q, xdot, LIMIT_TOLERANCE, last, joints, dt);
-  if (checked.status) {
-    result.status = checked.status;
+// Origins and z axes (count, 3) of the placements table[rows[:count]].
+std::tuple<Matrix, Matrix> origins_and_axes(const Table& table, IntIn rows, Eigen::Index count) {
+  auto view = table.view();
+  Matrix origins(count, 3), axes(count, 3);
+  for (Eigen::Index k = 0; k < count; ++k) {
+    for (Eigen::Index c = 0; c < 3; ++c) {
+      axes(k, c) = view(rows[k], 6 + c);  // the third column of the rotation
+      origins(k, c) = view(rows[k], 9 + c);
+    }
+  }
+  return {origins, axes};
+}
+
+}  // namespace
+
+bool continues(VectorIn q, VectorIn last, VectorIn jump, double dt) {
+  for (Eigen::Index i = 0; i < q.size(); ++i) {
+    if (std::abs(q[i] - last[i]) > jump[i] * dt) return false;
+  }
+  return true;
+}
+
+Plan plan(const PlanSetup& setup, VectorIn q, VectorIn xdot, double dt, bool tracking,
+          VectorIn target, const Held& held, const PlanGains& gains, MatrixIn origins,
+          MatrixIn axes, StridedMatrixIn joint_jacobians) {
+  Plan result;
+  const MatrixIn joints = setup.joints;
+  const auto [status, clipped, new_start] =
+      check_inputs(q, xdot, LIMIT_TOLERANCE, held.last_q, joints, dt);
+  if (status) {
+    result.status = status;
     return result;
   }
-  if (checked.clipped != q) {
+  if (clipped != q) {  // the caller clips q first
     result.status = CLIPPED;
     return result;
   }
-  held = held && !checked.new_start;
-  const auto [origins, axes] = origins_and_axes(table, rows, rows.size());
-  const Matrix jacobians = lwa_jacobians(joint_jacobians, support, origins);
-  const Stack3 stack = stack_view(jacobians, 6);
-  const DevelopedViewStack view =
-      developed_view_stack(stack, origins, axes, slots, kinds, radii, previous, held);
+  const bool is_held = held.held && !new_start;
+  const Matrix jacobians = lwa_jacobians(joint_jacobians, setup.support, origins);
+  DevelopedViewStack view = developed_view_stack(stack_view(jacobians, 6), origins, axes,
+                                                 setup.slots, setup.kinds, setup.radii,
+                                                 held.previous, is_held);
   if (view.status) {
     result.status = view.status;
     return result;
   }
-  Vector ref;
   if (tracking) {
-    ref = target;
-  } else if (!held) {
-    ref = view.state;
+    result.reference = target;
+  } else if (!is_held) {
+    result.reference = view.state;
   } else {  // a coordinate released now is held where this step finds it (after its jog)
-    ref = reference;
-    for (Eigen::Index k = 0; k < ref.size(); ++k) {
-      if (xdot[k] != 0.0 || jogged[k]) ref[k] = view.state[k];
+    result.reference = held.reference;
+    for (Eigen::Index k = 0; k < xdot.size(); ++k) {
+      if (xdot[k] != 0.0 || held.jogged[k]) result.reference[k] = view.state[k];
     }
   }
-  const Vector error = developed_view_error(ref, view.state, kinds);
-  const Vector command = xdot + feedback_gain * error;
+  result.error = developed_view_error(result.reference, view.state, setup.kinds);
+  result.state = std::move(view.state);
+  const Vector command = xdot + gains.feedback * result.error;
   double size = 0.0;  // max |command|, NaN when one is NaN (as numpy's max)
-  for (Eigen::Index k = 0; k < command.size(); ++k) {
+  for (Eigen::Index k = 0; k < command.size() && !std::isnan(size); ++k) {
     const double value = std::abs(command[k]);
     if (std::isnan(value) || value > size) size = value;
-    if (std::isnan(size)) break;
   }
   if (!std::isfinite(size)) {
     result.status = OVERFLOW_STATUS;
-    result.state = view.state;
-    result.error = error;
     return result;
   }
-  const double shrink = size > COMMAND_LIMIT ? COMMAND_LIMIT / size : 1.0;
+  result.shrink = size > COMMAND_LIMIT ? COMMAND_LIMIT / size : 1.0;
   Vector gradient;  // empty: no null-space term
-  const Eigen::Index count = rows.size() - first_point;
-  if (gain > 0.0 && count > 0) {
-    const Stack3 points{jacobians.data() + first_point * 6 * jacobians.cols(), count, 6,
+  const Eigen::Index count = origins.rows() - setup.first_point;
+  if (gains.null_space > 0.0 && count > 0) {
+    const Stack3 points{jacobians.data() + setup.first_point * 6 * jacobians.cols(), count, 6,
                         jacobians.cols()};
-    const ObjectiveTerms terms = objective_kernel(origins.bottomRows(count), points, radius,
-                                                  h_star, k2, obstacles, weight, report_form,
-                                                  link_scale);
+    const ObjectiveTerms terms = objective_kernel(
+        origins.bottomRows(count), points, setup.radius, setup.h_star, setup.k2,
+        setup.obstacles, setup.weight, setup.report_form, setup.link_scale);
     if (terms.rho_min < SINGULAR_TOLERANCE) {  // a point on the pipe axis
       result.status = POINT_ON_AXIS;
       return result;
     }
-    gradient = gain * terms.gradient;
+    gradient = gains.null_space * terms.gradient;
   }
-  if (centring_gain > 0.0) {
-    const Vector centring = (-centring_gain * (q - joints.row(MIDDLE).transpose()).array() /
+  if (gains.centring > 0.0) {
+    const Vector centring = (-gains.centring * (q - joints.row(MIDDLE).transpose()).array() /
                              joints.row(HALF_RANGE2).transpose().array())
                                 .matrix();
     gradient = gradient.size() == 0 ? centring : Vector(gradient + centring);
   }
-  const Vector lower = joints.row(LOWER).transpose(), upper = joints.row(UPPER).transpose();
-  const LimitedSolution solved =
-      solve(q, view.jac, command * shrink, gradient, locked, lower, upper,
-            joints.row(VMAX).transpose(), dt, threshold, max_damping,
-            joints.row(METRIC).transpose());
-  reference = ref;
-  previous = view.state;
-  for (Eigen::Index k = 0; k < jogged.size(); ++k) jogged[k] = xdot[k] != 0.0;
-  out_jac = view.jac;
-  out_limited = solved.limited;
-  out_free = solved.free;
-  out_inverse = solved.inverse;
-  out_promised = solved.promised;
-  out_qdot = solved.qdot;
-  result.status = 0;
-  result.state = view.state;
-  result.error = error;
-  result.q_next = solved.q_next;
-  result.sigma_min = solved.sigma_min;
-  result.damping = solved.damping;
-  result.scale = solved.scale;
-  result.beta = solved.beta;
-  result.reach = solved.reach;
-  result.movable = solved.movable;
-  result.any_limited = solved.any_limited;
-  result.shrink = shrink;
+  result.solved = solve(q, view.jac, command * result.shrink, gradient, setup.locked,
+                        joints.row(LOWER).transpose(), joints.row(UPPER).transpose(),
+                        joints.row(VMAX).transpose(), dt, gains.threshold, gains.max_damping,
+                        joints.row(METRIC).transpose());
+  result.jac = std::move(view.jac);
+  result.jogged.resize(xdot.size());
+  for (Eigen::Index k = 0; k < xdot.size(); ++k) result.jogged[k] = xdot[k] != 0.0;
   return result;
 }
 
-// One correction of a developed-view stack: the residual is the promised task motion minus
-// the motion from states to the coordinates now. Returns the developed-view status, the
-// configuration, (it - q) / dt and whether to correct again.
-std::tuple<int, Vector, Vector, bool> developed_view_correction(
-    VectorIn states, VectorIn q_next, VectorIn q, MatrixIn jac, BoolIn free, MatrixIn inverse,
-    VectorIn promised, double dt, double reach, const Table& table, IntIn rows, IntIn slots,
-    IntIn kinds, VectorIn radii, MatrixIn joints) {
-  const auto [origins, axes] = origins_and_axes(table, rows, slots.maxCoeff() + 1);
+std::tuple<int, Vector, bool> correct(const PlanSetup& setup, VectorIn states, VectorIn q_next,
+                                      VectorIn q, const Plan& plan, double dt, MatrixIn origins,
+                                      MatrixIn axes) {
   const Stack3 none{nullptr, 0, 6, 0};
-  const DevelopedViewStack moved =
-      developed_view_stack(none, origins, axes, slots, kinds, radii, states, true);
-  if (moved.status) return {moved.status, q_next, q_next, false};
-  const Vector residual = promised + developed_view_error(states, moved.state, kinds);
+  const DevelopedViewStack moved = developed_view_stack(none, origins, axes, setup.slots,
+                                                        setup.kinds, setup.radii, states, true);
+  if (moved.status) return {moved.status, q_next, false};
+  const Vector residual =
+      plan.solved.promised + developed_view_error(states, moved.state, setup.kinds);
+  const MatrixIn joints = setup.joints;
   const auto [corrected, again] =
-      correction(q, q_next, jac, free, inverse, residual, joints.row(LOWER).transpose(),
-                 joints.row(UPPER).transpose(), joints.row(VLIMIT).transpose(), dt, reach,
+      correction(q, q_next, plan.jac, plan.solved.free, plan.solved.inverse, residual,
+                 joints.row(LOWER).transpose(), joints.row(UPPER).transpose(),
+                 joints.row(VLIMIT).transpose(), dt, plan.solved.reach,
                  joints.row(METRIC).transpose());
-  return {0, corrected, (corrected - q) / dt, again};
+  return {0, corrected, again};
 }
 
 }  // namespace robin
@@ -215,36 +158,68 @@ void bind_jog(nb::module_& m) {
   using nb::arg;
   m.def("_continues", &continues, arg("q"), arg("last"), arg("jump"), arg("dt"),
         "q is within jump dt (n,) of last in every joint.");
-  m.def(
-      "_check_inputs",
-      [](VectorIn q, VectorIn xdot, double tolerance, VectorIn last, MatrixIn joints, double dt) {
-        CheckedInputs c = check_inputs(q, xdot, tolerance, last, joints, dt);
-        return std::make_tuple(c.status, std::move(c.clipped), c.new_start);
-      },
-      arg("q"), arg("xdot"), arg("tolerance"), arg("last"), arg("joints"), arg("dt"),
-      "(status, q clipped to the limits, new start) of a step's inputs.");
+  m.def("_check_inputs", &check_inputs, arg("q"), arg("xdot"), arg("tolerance"), arg("last"),
+        arg("joints"), arg("dt"), "(status, q clipped to the limits, new start) of a step.");
   m.def(
       "_developed_view_step",
       [](VectorIn q, VectorIn xdot, double dt, VectorIn last, bool tracking, VectorIn target,
          bool held, double feedback_gain, double gain, double centring_gain, double threshold,
          double max_damping, VectorOut reference, VectorOut previous, BoolOut jogged,
-         StridedMatrixIn joint_jacobians, BoolMatrixIn support, const Table& table, IntIn rows,
-         IntIn slots, IntIn kinds, VectorIn radii, Eigen::Index first_point, double radius,
-         double h_star, VectorIn k2, MatrixIn obstacles, MatrixIn weight, bool report_form,
-         double link_scale, MatrixIn joints, BoolIn locked, MatrixOut out_jac,
+         StridedMatrixIn joint_jacobians, const BoolMatrix& support, const Table& table,
+         IntIn rows, const IntVector& slots, const IntVector& kinds, const Vector& radii,
+         Eigen::Index first_point, double radius, double h_star, const Vector& k2,
+         const Matrix& obstacles, const Matrix& weight, bool report_form, double link_scale,
+         const Matrix& joints, const BoolVector& locked, MatrixOut out_jac,
          BoolOut out_limited, BoolOut out_free, MatrixOut out_inverse, VectorOut out_promised,
          VectorOut out_qdot) {
-        PlanResult r = developed_view_step(
-            q, xdot, dt, last, tracking, target, held, feedback_gain, gain, centring_gain,
-            threshold, max_damping, reference, previous, jogged, joint_jacobians, support,
-            table, rows, slots, kinds, radii, first_point, radius, h_star, k2, obstacles,
-            weight, report_form, link_scale, joints, locked, out_jac, out_limited, out_free,
-            out_inverse, out_promised, out_qdot);
-        return std::make_tuple(r.status, std::move(r.state), std::move(r.error),
-                               std::move(r.q_next), r.sigma_min, r.damping, r.scale, r.beta,
-                               r.reach, r.movable, r.any_limited, r.shrink);
+        const PlanSetup setup{slots,  kinds,     radii,       first_point, support,
+                              radius, h_star,    k2,          obstacles,   weight,
+                              report_form, link_scale, joints, locked};
+        const auto [origins, axes] = origins_and_axes(table, rows, rows.size());
+        const Plan r = plan(setup, q, xdot, dt, tracking, target,
+                            Held{reference, previous, jogged, held, last},
+                            PlanGains{feedback_gain, gain, centring_gain, threshold, max_damping},
+                            origins, axes, joint_jacobians);
+        const LimitedSolution& s = r.solved;
+        if (r.status == 0) {  // the kept and work arrays, in place
+          reference = r.reference;
+          previous = r.state;
+          jogged = r.jogged;
+          out_jac = r.jac;
+          out_limited = s.limited;
+          out_free = s.free;
+          out_inverse = s.inverse;
+          out_promised = s.promised;
+          out_qdot = s.qdot;
+          return nb::make_tuple(0, r.state, r.error, s.q_next, s.sigma_min, s.damping, s.scale,
+                                s.beta, s.reach, s.movable, s.any_limited, r.shrink);
+        }
+        const bool overflow = r.status == OVERFLOW_STATUS;  // state and error are set
+        return nb::make_tuple(r.status, overflow ? r.state : Vector(q),
+                              overflow ? r.error : Vector(q), Vector(q), 0.0, 0.0, 1.0, 0.0,
+                              0.0, false, false, 1.0);
       },
-      "JogController._plan of a developed-view stack (see jog.py).");
-  m.def("_developed_view_correction", &developed_view_correction,
-        "One Newton correction of a developed-view stack.");
+      "JogController._plan of a developed-view stack: (status, x, error, q_next, sigma_min, "
+      "damping, scale, beta, reach, movable, any_limited, shrink); writes the kept and work "
+      "arrays on success.");
+  m.def(
+      "_developed_view_correction",
+      [](VectorIn states, VectorIn q_next, VectorIn q, const Matrix& jac, const BoolVector& free,
+         const Matrix& inverse, const Vector& promised, double dt, double reach,
+         const Table& table, IntIn rows, const IntVector& slots, const IntVector& kinds,
+         const Vector& radii, const Matrix& joints) {
+        const PlanSetup setup{slots, kinds, radii, 0, {}, 0.0, 0.0, {}, {}, {}, false, 0.0,
+                              joints, {}};
+        Plan fixed;
+        fixed.jac = jac;
+        fixed.solved.free = free;
+        fixed.solved.inverse = inverse;
+        fixed.solved.promised = promised;
+        fixed.solved.reach = reach;
+        const auto [origins, axes] = origins_and_axes(table, rows, slots.maxCoeff() + 1);
+        const auto [status, corrected, again] =
+            correct(setup, states, q_next, q, fixed, dt, origins, axes);
+        return std::make_tuple(status, corrected, Vector((corrected - q) / dt), again);
+      },
+      "One Newton correction of a developed-view stack: (status, q, (q - q0) / dt, again).");
 }

@@ -1,0 +1,420 @@
+// The whole JOG step of a developed-view stack in one call (JogController's fast path):
+// Pinocchio's kinematics, the plan (jog.hpp), the 3D safety layer (dampers, the least
+// null-space change, the task share by bisection, the halt), the Newton corrector and the
+// joint acceleration limits, as robin_pin/jog.py and robin_pin/safety.py do them step by
+// step in their general path. The controller's held state stays in its numpy arrays (the
+// kept reference, state and jogged coordinates; the safety layer's pair state, distances
+// and motion), which this core reads and writes in place.
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/multibody/data.hpp>
+#include <pinocchio/multibody/model.hpp>
+#include <pinocchio/serialization/model.hpp>
+
+#include <nanobind/stl/vector.h>
+#include <nanobind/stl/string.h>
+#include <optional>
+
+#include "jog.hpp"
+#include "safety.hpp"
+
+namespace robin {
+
+constexpr int NON_FINITE = 7;  // the step's result is not finite
+
+namespace {
+
+constexpr int CORRECTOR_ITERATIONS = 3;             // jog.CORRECTOR_ITERATIONS
+constexpr double BISECTION_TOLERANCE = 1.0 / 64.0;  // safety.BISECTION_TOLERANCE
+
+using Model = pinocchio::Model;
+using Data = pinocchio::Data;
+// A numpy array the controller owns and this core writes (C order, float64 or int64/bool).
+using Shared = nb::ndarray<double, nb::c_contig, nb::device::cpu>;
+using SharedBool = nb::ndarray<bool, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+
+Eigen::Map<Matrix> matrix_of(Shared& a) {
+  return {a.data(), Eigen::Index(a.shape(0)), a.ndim() > 1 ? Eigen::Index(a.shape(1)) : 1};
+}
+Eigen::Map<Vector> vector_of(Shared& a) { return {a.data(), Eigen::Index(a.size())}; }
+Eigen::Map<BoolVector> bools_of(SharedBool& a) { return {a.data(), Eigen::Index(a.size())}; }
+
+// Origins and z axes (count, 3) of the frames ids[0..count) in data.oMf.
+void read_frames(const Data& data, const std::vector<pinocchio::FrameIndex>& ids,
+                 std::size_t count, Matrix& origins, Matrix& axes) {
+  origins.resize(Eigen::Index(count), 3);
+  axes.resize(Eigen::Index(count), 3);
+  for (std::size_t k = 0; k < count; ++k) {
+    const auto& m = data.oMf[ids[k]];
+    origins.row(Eigen::Index(k)) = m.translation().transpose();
+    axes.row(Eigen::Index(k)) = m.rotation().col(2).transpose();
+  }
+}
+
+// The placement table (B, 12) of the bodies' frames: rotation column-major, translation.
+void body_table(const Data& data, const std::vector<pinocchio::FrameIndex>& ids, Matrix& out) {
+  out.resize(Eigen::Index(ids.size()), 12);
+  for (std::size_t k = 0; k < ids.size(); ++k) {
+    const auto& m = data.oMf[ids[k]];
+    for (int c = 0; c < 3; ++c)
+      for (int r = 0; r < 3; ++r) out(Eigen::Index(k), 3 * c + r) = m.rotation()(r, c);
+    for (int r = 0; r < 3; ++r) out(Eigen::Index(k), 9 + r) = m.translation()[r];
+  }
+}
+
+// The joint limits a safe velocity keeps (safety._feasible's limits).
+struct Limits {
+  VectorIn lower, upper, vmax;
+};
+
+// qdot meets the dampers A qdot >= bound and the velocity limits and keeps q within its
+// limits over dt (safety._feasible).
+bool feasible(const Vector& qdot, const Matrix& A, const Vector& bound, VectorIn q,
+              const Limits& limits, double dt) {
+  if (A.rows() && ((A * qdot).array() < bound.array() - RATE_TOLERANCE).any()) return false;
+  if ((qdot.array().abs() > limits.vmax.array() * (1 + 1e-9)).any()) return false;
+  const Vector step = q + qdot * dt;
+  return !((step.array() > limits.upper.array() + 1e-12).any() ||
+           (step.array() < limits.lower.array() - 1e-12).any());
+}
+
+// qdot + N y, the least change in the null space that meets every damper (Hildreth, lam
+// warm-started and updated), or nothing (safety._null_fix).
+std::optional<Vector> null_fix(const Vector& qdot, const Matrix& N, const Matrix& A,
+                               const Vector& bound, Vector& lam) {
+  const Matrix G = A * N;
+  const Vector need = bound - A * qdot;
+  const Vector delta = least_change(G, need, lam);
+  Vector current = qdot + N * delta;
+  if (((A * current).array() < bound.array() - 1e-7).any()) return std::nullopt;
+  return current;
+}
+
+// What the safety layer makes of a planned qdot that violates a damper: the safe qdot, the
+// task share s kept and the binding damper (-1: none) (safety._resolve: the least
+// null-space change of qdot, then of its task part, then the largest share of the task part
+// the null space makes safe, then the task part alone scaled to the dampers, then a halt).
+std::tuple<Vector, double, Eigen::Index> resolve(const Vector& qdot, const Matrix& jac,
+                                                 const BoolVector& free, const Matrix& A,
+                                                 const Vector& bound, VectorIn q,
+                                                 const Limits& limits, double dt) {
+  const Matrix N = null_projector(jac, free);
+  const Vector task = qdot - N * qdot;
+  Eigen::Index binding = 0;
+  (A * qdot - bound).minCoeff(&binding);
+  Vector lam = Vector::Zero(A.rows());
+  auto attempt = [&](const Vector& base) -> std::optional<Vector> {
+    std::optional<Vector> candidate = null_fix(base, N, A, bound, lam);
+    if (candidate && feasible(*candidate, A, bound, q, limits, dt)) return candidate;
+    return std::nullopt;
+  };
+  for (const Vector* base : {&qdot, &task}) {
+    if (auto best = attempt(*base)) return {*best, 1.0, -1};
+  }
+  if (auto best = attempt(0.0 * task)) {
+    double lo = 0.0, hi = 1.0;
+    while (hi - lo > BISECTION_TOLERANCE) {
+      const double middle = 0.5 * (lo + hi);
+      if (auto candidate = attempt(middle * task)) {
+        best = candidate;
+        lo = middle;
+      } else {
+        hi = middle;
+      }
+    }
+    return {*best, lo, binding};
+  }
+  double scale = 1.0;  // the null space cannot keep clear: the task motion alone, scaled
+  const Vector rates = A * task;
+  for (Eigen::Index r = 0; r < rates.size(); ++r) {
+    if (rates[r] < bound[r] - RATE_TOLERANCE)
+      scale = rates[r] < 0.0 ? py_min(scale, bound[r] / rates[r]) : 0.0;
+  }
+  scale = py_max(scale, 0.0);
+  if (feasible(scale * task, A, bound, q, limits, dt)) return {scale * task, scale, binding};
+  return {Vector::Zero(qdot.size()), 0.0, binding};
+}
+
+// qdot within the joint acceleration limits of previous over dt, the task keeping priority
+// (SafetyLayer.limit_acceleration); whether it was shortened.
+bool limit_acceleration(Vector& qdot, VectorIn previous, double dt, const Matrix& jac,
+                        const BoolVector& free, VectorIn vmax, VectorIn acceleration) {
+  if (previous.size() == 0) return false;  // a new start: the velocity is unknown
+  const double over = excess(qdot, previous, acceleration, dt);
+  if (over <= 1.0) return false;
+  const Vector change = qdot - previous;
+  const Vector null = null_projector(jac, free) * change;
+  const Vector task = change - null;
+  const double task_over = excess(previous + task, previous, acceleration, dt);
+  Vector out;
+  if (task_over > 1.0) {  // the task's change alone is too large: shorten it, no null
+    out = previous + task / task_over;
+  } else {
+    double share = std::numeric_limits<double>::infinity();
+    for (Eigen::Index i = 0; i < null.size(); ++i) {
+      if (std::abs(null[i]) > 0.0)
+        share = py_min(share, (acceleration[i] * dt - std::abs(task[i])) / std::abs(null[i]));
+    }
+    out = previous + task + py_min(1.0, share) * null;
+  }
+  if ((out.array().abs() > vmax.array()).any()) out = previous + change / over;
+  qdot = out;
+  return true;
+}
+
+// The safety layer's arrays: fixed ones copied, the held ones shared with SafetyLayer.
+struct SafetyArrays {
+  std::vector<pinocchio::FrameIndex> frames;  // the bodies' frames
+  Matrix bodies, solids;
+  IntMatrix pairs;
+  BoolMatrix support;
+  Vector settings, acceleration;
+  Shared pair_state, work, state;  // (P, 2), (P, 10), (n + 4 + B,)
+};
+
+}  // namespace
+
+// The result of one step (JogStep's fields, and the safety layer's numbers).
+struct StepResult {
+  int status = 0;
+  Vector q, qdot, x, error;
+  double sigma_min = 0.0, damping = 0.0, velocity_scale = 1.0, beta = 0.0;
+  BoolVector limited;
+  bool any_limited = false;
+  // the safety layer (when on): the task share kept, the binding pair (-1: none), the
+  // closest pair and its distance [m], the group minima, acceleration limits applied
+  double scale = 1.0;
+  int64_t binding = -1, closest = 0;
+  double nearest = 0.0;
+  Vector clearance;
+  bool acceleration_limited = false;
+};
+
+class JogCore {
+ public:
+  JogCore(const std::string& model_text, const std::vector<int64_t>& frames,
+          const std::vector<int64_t>& task_frames, PlanSetup setup, Shared reference,
+          Shared previous, SharedBool jogged)
+      : setup_(std::move(setup)), reference_(reference), previous_(previous), jogged_(jogged) {
+    model_.loadFromString(model_text);
+    data_ = Data(model_);
+    for (int64_t f : frames) frames_.push_back(pinocchio::FrameIndex(f));
+    for (int64_t f : task_frames) task_frames_.push_back(pinocchio::FrameIndex(f));
+  }
+
+  void set_safety(const std::vector<int64_t>& frames, const Matrix& bodies, const Matrix& solids,
+                  const IntMatrix& pairs, const BoolMatrix& support, const Vector& settings,
+                  const Vector& acceleration, Shared pair_state, Shared work, Shared state) {
+    SafetyArrays s{{}, bodies, solids, pairs, support, settings, acceleration,
+                   pair_state, work, state};
+    for (int64_t f : frames) s.frames.push_back(pinocchio::FrameIndex(f));
+    const Eigen::Index count = Eigen::Index(frames.size()), total = pairs.rows();
+    body_rows_ = IntVector::LinSpaced(count, 0, count - 1);
+    A_.resize(total, model_.nv);
+    bound_.resize(total);
+    active_.resize(total);
+    safety_ = std::move(s);
+  }
+
+  StepResult step(VectorIn q, VectorIn xdot, double dt, bool tracking, VectorIn target,
+                  bool held, VectorIn last_q, VectorIn last_qdot, const PlanGains& gains,
+                  bool corrector) {
+    StepResult out;
+    const MatrixIn joints = setup_.joints;
+    // the velocity the robot has, when q continues the last step ((0,): unknown)
+    const bool known = last_qdot.size() && continues(q, last_q, joints.row(JUMP).transpose(), dt);
+    const Vector previous_qdot = known ? Vector(last_qdot) : Vector();
+    auto reference = vector_of(reference_), previous = vector_of(previous_);
+    auto jogged = bools_of(jogged_);
+    const BoolVector was_jogged = jogged;  // before this step's plan
+    pinocchio::computeJointJacobians(model_, data_, q);
+    pinocchio::updateFramePlacements(model_, data_);
+    read_frames(data_, frames_, frames_.size(), origins_, axes_);
+    const Plan plan = robin::plan(setup_, q, xdot, dt, tracking, target,
+                                  Held{reference, previous, jogged, held, last_q}, gains,
+                                  origins_, axes_, data_.J);
+    if (plan.status) {  // nothing changed: the general path raises the error
+      out.status = plan.status;
+      return out;
+    }
+    const LimitedSolution& solved = plan.solved;
+    Vector qdot = solved.qdot, q_next = solved.q_next;
+    // the step as taken: the plan's, or the safe one the layer made of it
+    const Plan* taken = &plan;
+    Plan safe_plan;
+    if (safety_) {
+      SafetyArrays& s = *safety_;
+      auto pair_state = matrix_of(s.pair_state);
+      auto work = matrix_of(s.work);
+      auto state = vector_of(s.state);
+      std::get<0>(saved_) = pair_state;
+      std::get<1>(saved_) = work;
+      std::get<2>(saved_) = state;
+      body_table(data_, s.frames, table_);
+      const Eigen::Index n = q.size();
+      const auto [count, closest, violated] =
+          check_dampers(q, qdot, previous_qdot, dt, table_, body_rows_, data_.J, s.bodies,
+                        s.solids, s.pairs, pair_state, s.support, s.settings, work, A_,
+                        bound_, active_, state);
+      out.closest = closest;
+      out.nearest = work(closest, 0);
+      out.clearance = state.segment(n, 4);
+      if (violated) {
+        const Matrix A = A_.topRows(count);
+        const Vector bound = bound_.head(count);
+        const Limits limits{joints.row(LOWER).transpose(), joints.row(UPPER).transpose(),
+                            joints.row(VMAX).transpose()};
+        auto [safe, scale, binding] =
+            resolve(qdot, plan.jac, solved.free, A, bound, q, limits, dt);
+        out.scale = scale;
+        if (scale < 1.0) out.binding = active_[binding];
+        const Vector step = safe * dt;
+        safe_plan = plan;
+        LimitedSolution& taken_solution = safe_plan.solved;
+        taken_solution.qdot = safe;
+        taken_solution.q_next = (q + step).cwiseMax(limits.lower).cwiseMin(limits.upper);
+        taken_solution.promised = plan.jac * step;
+        taken_solution.reach = step.array().abs().maxCoeff();
+        taken_solution.movable = (step.array() != 0.0).any() && solved.movable;
+        qdot = std::move(safe);
+        q_next = taken_solution.q_next;
+        taken = &safe_plan;
+      }
+    }
+    if (corrector && taken->solved.movable) {
+      for (int k = 0; k < CORRECTOR_ITERATIONS; ++k) {
+        pinocchio::forwardKinematics(model_, data_, q_next);
+        for (std::size_t i = 0; i < task_frames_.size(); ++i)
+          pinocchio::updateFramePlacement(model_, data_, task_frames_[i]);
+        read_frames(data_, frames_, task_frames_.size(), origins_, axes_);
+        auto [status, corrected, again] =
+            correct(setup_, plan.state, q_next, q, *taken, dt, origins_, axes_);
+        if (status) {  // the general path raises it
+          restore();
+          out.status = status;
+          return out;
+        }
+        q_next = std::move(corrected);
+        if (!again) break;
+      }
+      qdot = (q_next - q) / dt;
+    }
+    BoolVector new_jogged = plan.jogged;
+    if (safety_ && limit_acceleration(qdot, previous_qdot, dt, plan.jac, taken->solved.free,
+                                      joints.row(VLIMIT).transpose(), safety_->acceleration)) {
+      q_next = (q + qdot * dt)
+                   .cwiseMax(joints.row(LOWER).transpose())
+                   .cwiseMin(joints.row(UPPER).transpose());
+      qdot = (q_next - q) / dt;
+      out.acceleration_limited = true;
+      // a coordinate released while the joints still brake is held where it comes to rest
+      new_jogged = new_jogged.array() || was_jogged.array();
+    }
+    if (!std::isfinite(qdot.dot(qdot) + q_next.dot(q_next))) {
+      restore();
+      out.status = NON_FINITE;
+      out.q = q_next;
+      out.qdot = qdot;
+      return out;
+    }
+    reference = plan.reference;  // commit the held state
+    previous = plan.state;
+    jogged = new_jogged;
+    out.q = std::move(q_next);
+    out.qdot = std::move(qdot);
+    out.x = plan.state;
+    out.error = plan.error;
+    out.sigma_min = solved.sigma_min;
+    out.damping = solved.damping;
+    out.velocity_scale = solved.scale * plan.shrink;
+    out.beta = solved.beta;
+    out.limited = solved.limited;
+    out.any_limited = solved.any_limited;
+    return out;
+  }
+
+ private:
+  // the safety layer's held arrays as they were before this step
+  void restore() {
+    if (!safety_) return;
+    matrix_of(safety_->pair_state) = std::get<0>(saved_);
+    matrix_of(safety_->work) = std::get<1>(saved_);
+    vector_of(safety_->state) = std::get<2>(saved_);
+  }
+
+  Model model_;
+  Data data_;
+  std::vector<pinocchio::FrameIndex> frames_, task_frames_;
+  PlanSetup setup_;
+  Shared reference_, previous_;
+  SharedBool jogged_;
+  std::optional<SafetyArrays> safety_;
+  // scratch of one step
+  Matrix origins_, axes_, table_, A_;
+  Vector bound_;
+  IntVector active_, body_rows_;
+  std::tuple<Matrix, Matrix, Vector> saved_;
+};
+
+}  // namespace robin
+
+void bind_step(nb::module_& m) {
+  using namespace robin;
+  using nb::arg;
+  nb::class_<PlanSetup>(m, "PlanSetup", "What a developed-view plan keeps from step to step.")
+      .def(
+          "__init__",
+          [](PlanSetup* self, const IntVector& slots, const IntVector& kinds, const Vector& radii,
+             Eigen::Index first_point, const BoolMatrix& support, double radius, double h_star,
+             const Vector& k2, const Matrix& obstacles, const Matrix& weight, bool report_form,
+             double link_scale, const Matrix& joints, const BoolVector& locked) {
+            new (self) PlanSetup{slots,  kinds,  radii,     first_point, support,
+                                 radius, h_star, k2,        obstacles,   weight,
+                                 report_form, link_scale, joints, locked};
+          },
+          arg("slots"), arg("kinds"), arg("radii"), arg("first_point"), arg("support"),
+          arg("radius"), arg("h_star"), arg("k2"), arg("obstacles"), arg("weight"),
+          arg("report_form"), arg("link_scale"), arg("joints"), arg("locked"));
+  nb::class_<PlanGains>(m, "PlanGains", "The gains of one step.")
+      .def(nb::init<double, double, double, double, double>(), arg("feedback"),
+           arg("null_space"), arg("centring"), arg("threshold"), arg("max_damping"));
+  nb::class_<JogCore>(m, "JogCore",
+                      "The whole JOG step of a developed-view stack (JogController's fast path).")
+      .def(nb::init<const std::string&, const std::vector<int64_t>&, const std::vector<int64_t>&,
+                    PlanSetup, Shared, Shared, SharedBool>(),
+           arg("model"), arg("frames"), arg("task_frames"), arg("setup"), arg("reference"),
+           arg("previous"), arg("jogged"))
+      .def("set_safety", &JogCore::set_safety, arg("frames"), arg("bodies"), arg("solids"),
+           arg("pairs"), arg("support"), arg("settings"), arg("acceleration"),
+           arg("pair_state"), arg("work"), arg("state"))
+      .def(
+          "step",
+          [](JogCore& core, VectorIn q, VectorIn xdot, double dt, bool tracking, VectorIn target,
+             bool held, VectorIn last_q, VectorIn last_qdot, const PlanGains& gains,
+             bool corrector, VectorOut out_q, VectorOut out_qdot, VectorOut out_x,
+             VectorOut out_error, BoolOut out_limited) {
+            const StepResult r =
+                core.step(q, xdot, dt, tracking, target, held, last_q, last_qdot, gains, corrector);
+            if (r.status == 0 || r.status == NON_FINITE) {
+              out_q = r.q;
+              out_qdot = r.qdot;
+            }
+            if (r.status == 0) {
+              out_x = r.x;
+              out_error = r.error;
+              out_limited = r.limited;
+            }
+            const Vector& c = r.clearance.size() ? r.clearance : Vector::Zero(4).eval();
+            return nb::make_tuple(r.status, r.sigma_min, r.damping, r.velocity_scale, r.beta,
+                                  r.any_limited, r.scale, r.binding, r.closest, r.nearest, c[0],
+                                  c[1], c[2], c[3], r.acceleration_limited);
+          },
+          arg("q"), arg("xdot"), arg("dt"), arg("tracking"), arg("target"), arg("held"),
+          arg("last_q"), arg("last_qdot"), arg("gains"), arg("corrector"), arg("out_q"),
+          arg("out_qdot"), arg("out_x"), arg("out_error"), arg("out_limited"),
+          "One step: writes q_next, qdot, x, error and the limited joints into the out_* "
+          "arrays and returns (status, sigma_min, damping, velocity_scale, null_space_scale, "
+          "any_limited, the safety layer's task share, binding pair, closest pair, its "
+          "distance, the four group minima, acceleration limited).");
+}
