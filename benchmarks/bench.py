@@ -17,19 +17,21 @@ Cases (``--list``):
 - ``step``: the full ``JogController.step`` of the seed scenario (13 DoF, its 2 obstacles,
   null-space term on, damping and limits checked, the 3D safety layer on);
 - ``step.no3d``: the same step with the 3D safety layer off (``safety=None``);
-- ``part.*``: its pieces, called on the same inputs. In the sum: Pinocchio's kinematics
-  (``computeJointJacobians`` + ``updateFramePlacements``, the library calls the step
-  makes), the compiled plan (``JogController._developed_view_kernel``: input checks,
-  developed view and its Jacobian, objective gradient, damped solve, null space and
-  limits in one kernel) and the Newton corrector (``_correct``: a forward-kinematics pass
-  and a compiled correction each). Not in the sum, the plan's own pieces, each called
+- ``part.*``: the pieces of the general path's step (``robin_pin.jog.general``; the step
+  above is one compiled call, ``src/robin_core/step.cpp``, that does the same work in C++),
+  called on the same inputs. In the sum: Pinocchio's kinematics
+  (``computeJointJacobians`` + ``updateFramePlacements`` from Python), the compiled plan
+  (``JogController._developed_view_kernel``: input checks, developed view and its
+  Jacobian, objective gradient, damped solve, null space and limits in one call) and the
+  Newton corrector (``_correct``: a forward-kinematics pass and a compiled correction
+  each). Not in the sum, the plan's own pieces, each called
   alone from Python (so each pays a call, ~0.3-0.5 us, that the plan pays once): the
   developed view (``lwa_jacobians`` + ``developed_view_stack``, eq. 19-21), the objective
   gradient (``objective_kernel``, eq. 23-30), the solve (``solver.solve``), and for
   comparison the six ``pin.getFrameJacobian`` calls (task frame and points) that the
   uncompiled step made.
-  ``other`` = step - the sum (argument checks, JogStep): an upper bound, since a part timed
-  alone runs on warm caches, faster than inside the step;
+  ``other`` = step - the sum: negative when the one-call step is faster than the general
+  path's pieces;
 - ``baseline.matlab``: the report's method in plain numpy (``matlab_style.py``);
 - ``baseline.cpp``: the same seed step compiled, ``seed_step/seed_step.cpp`` (C++: Pinocchio's
   kinematics, Eigen for the rest; no 3D layer, damping or limits), called from Python once per
@@ -80,7 +82,8 @@ PARTS = (
     "solve",
     "frame_jacobians",
 )
-#: The parts the step calls (the others are pieces of the plan, or for comparison).
+#: The parts the general path's step calls (the one-call compiled step does the same work
+#: in C++; the others are pieces of the plan, or for comparison).
 IN_STEP = ("kinematics", "plan", "correct")
 #: How many inputs of a step case hit each branch (position_limited re-solves).
 FLAGS = ("velocity_scaled", "null_space_scaled", "position_limited", "damped")
@@ -247,7 +250,7 @@ def part_case(name, make_controller, inputs, dt, budget, quick, info):
     import numpy as np
     import pinocchio as pin
 
-    from robin_pin.jog import _HALF_RANGE2, _MIDDLE, VELOCITY_HEADROOM, _origins_and_axes
+    from robin_pin.jog.settings import _HALF_RANGE2, _MIDDLE, VELOCITY_HEADROOM
     from robin_pin.kinematics import lwa_jacobians
     from robin_pin.objective import objective_kernel
     from robin_pin.solver import solve
@@ -265,7 +268,8 @@ def part_case(name, make_controller, inputs, dt, budget, quick, info):
         c.step(q, xdot, dt)  # held references, as in a run
         c._last_q = q.copy()  # the next call continues the run
         c._kinematics(q)
-        origins, axes = _origins_and_axes(*c._placement_table())
+        table, rows = c._placement_table()
+        origins, axes = table[rows, 9:12].copy(), table[rows, 6:9].copy()
         frames.append((origins, axes, lwa_jacobians(c.data.J, c._support, origins)))
 
     if name == "kinematics":

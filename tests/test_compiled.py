@@ -57,6 +57,14 @@ def obstacles_near(controller, q):
     ]
 
 
+class Free:
+    """A guard that never slows: a controller with it takes the general path (Python
+    orchestration of the compiled pieces) instead of the one-call compiled step."""
+
+    def check(self, q, q_next):
+        return robin_pin.jog.GuardReport(1.0, np.inf, "")
+
+
 def run(controller, q, rng, steps=40, dt=0.01):
     """A seeded jog: bursts of random commands on one coordinate at a time, a measured q
     (perturbed) halfway, and a few tracking steps at the end."""
@@ -130,9 +138,11 @@ def test_compiled_conventional_controller_equals_the_python_path(conventional_ro
 
 def test_placements_read_in_place_or_copied_give_the_same_steps(full_robot, rng, monkeypatch):
     q0 = random_configuration(full_robot, rng, 0.3)
-    live = JogController(full_robot, RADIUS, [CircularObstacle(0.05, 0.5, 0.05)], **OPTIONS)
-    monkeypatch.setattr(robin_pin.jog, "placement_table", lambda data: None)
-    copied = JogController(full_robot, RADIUS, [CircularObstacle(0.05, 0.5, 0.05)], **OPTIONS)
+    # the general path (a guard) reads the placements in place or copies them
+    inlets = [robin_pin.Inlet(0.05, 0.5, 0.05)]
+    live = JogController(full_robot, RADIUS, inlets, guard=Free(), **OPTIONS)
+    monkeypatch.setattr(robin_pin.jog.controller, "placement_table", lambda data: None)
+    copied = JogController(full_robot, RADIUS, inlets, guard=Free(), **OPTIONS)
     assert not live._copied and copied._copied
     assert_same_runs(
         run(live, q0, np.random.default_rng(1)), run(copied, q0, np.random.default_rng(1)), 0.0
@@ -327,14 +337,6 @@ def test_settings_changed_between_steps_are_checked(full_robot):
         controller.corrector = 1
     controller.feedback_gain = 5  # an int is taken as a float
     assert type(controller.feedback_gain) is float and controller.feedback_gain == 5.0
-
-
-class Free:
-    """A guard that never slows: a controller with it takes the general path (Python
-    orchestration of the compiled pieces) instead of the one-call compiled step."""
-
-    def check(self, q, q_next):
-        return robin_pin.jog.GuardReport(1.0, np.inf, "")
 
 
 @pytest.mark.parametrize("kind", ["h_down", "z_across", "random", "full_turn"])

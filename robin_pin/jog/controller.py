@@ -1,35 +1,15 @@
-"""The JOG controller: developed-view task, null-space objective, damping and limits.
-
-One step (report eq. 11, footnote 2)::
-
-    qdot = J^+ (xdot + K e) + (I - J^+ J) k0 dw/dq,      q_next = q + qdot dt
-
-with J the stacked task Jacobian, J^+ = J^T (J J^T + lambda^2 I)^-1 its damped
-pseudo-inverse (lambda = 0 away from singularities, so J^+ is the report's Penrose inverse),
-e the error of the coordinates that are not being jogged (they are held where they were),
-joints that would cross a position limit stopped at it and the rest re-solved, and, for the
-joint velocity limits, the null-space part scaled down first and the task part (direction
-kept) only when it alone is too fast. Newton corrections at the next configuration make the
-task move as commanded to third order in the step.
-
-How a step runs (issue 5, issue 13): one Pinocchio pass (``computeJointJacobians`` +
-``updateFramePlacements``), then, for stacks of :class:`DevelopedViewTask` (the default and
-the conventional controller), one call of the compiled core (:mod:`robin_pin.core`, C++:
-``src/robin_core/jog.cpp``) that reads ``data.J`` and ``data.oMf`` in place and does the
-rest: input checks, developed view and its Jacobian, objective gradient, damped solve with
-the limits; each Newton correction is a forward-kinematics pass and another call. Other
-tasks (e.g. :class:`MovingFrameTask`) take the Python path (``task.evaluate`` ...) into the
-same compiled solver. Both paths give the same steps (to 1e-12 for the 13-DoF JOG:
-``tests/test_compiled.py``).
-"""
+"""The JOG controller (:class:`JogController`): its construction (every argument checked
+and the arrays of both paths built), its settings, copies and pickles, the task and
+objective queries, and :meth:`JogController.step`, which runs the whole step in one
+compiled call (:mod:`robin_pin.core`) or the general path (:mod:`robin_pin.jog.general`).
+It is over 500 lines because the constructor (about 250 lines: the checks of every
+argument and the arrays the compiled step reads) belongs with the object it builds."""
 
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any, NamedTuple, NoReturn, Protocol
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -42,17 +22,36 @@ from robin_pin.checks import (
     GAIN,
     PERIOD,
     THRESHOLD,
-    WEIGHT,
-    Range,
     real,
 )
 from robin_pin.core import core
 from robin_pin.developed_view import (
-    COORDINATES,
     check_radius,
-    point_coordinates,
 )
 from robin_pin.exceptions import ConfigurationError, ParameterError
+from robin_pin.jog.general import GeneralPath
+from robin_pin.jog.results import Guard, JogStep
+from robin_pin.jog.settings import (
+    _FLOAT,
+    _LOWER,
+    _METRIC,
+    _NON_FINITE,
+    _NONE,
+    _SETTINGS,
+    _UPPER,
+    _VLIMIT,
+    _VMAX,
+    LIMIT_TOLERANCE,
+    TASK_LIMIT,
+    TILT_SINGULAR,
+    VELOCITY_HEADROOM,
+    _joint_metric,
+    _kernel_vector,
+    _non_finite,
+    _Real,
+    _Saved,
+    _Switch,
+)
 from robin_pin.kinematics import (
     LWA,
     as_vector,
@@ -62,162 +61,20 @@ from robin_pin.kinematics import (
     placement_table,
     support_mask,
 )
-from robin_pin.model import EXTREMAL_FRAMES, extremal_frames, loaded_pipe_radius
+from robin_pin.model import extremal_frames, loaded_pipe_radius
 from robin_pin.objective import Objective, ObjectiveTerms
 from robin_pin.plant import Inlet
 from robin_pin.safety import SafetyLayer, SafetySettings
-from robin_pin.safety_report import GroupClearance, SafetyReport
+from robin_pin.safety_report import GroupClearance
 from robin_pin.scene import Box, Cylinder
-from robin_pin.solver import NO_GRADIENT, correction, solve
 from robin_pin.tasks import (
     DevelopedViewTask,
-    MovingFrameTask,
     Task,
     developed_view_arrays,
 )
 
-#: |tilt| [rad] beyond which the task frame's heading alpha is flagged as ill-defined (its
-#: axis is within 10 deg of the surface normal; at 90 deg alpha is undefined).
-TILT_SINGULAR = math.radians(80.0)
-#: Joint weight of the rail (joint_1 of a robot with the rail ring dh_0) in the weighted
-#: least-norm inverse (the other joints weigh 1): the rail does the circumferential work.
-RAIL_WEIGHT = 1e-3
-#: Share of the velocity limits the solver plans with; the rest is room for the corrector.
-VELOCITY_HEADROOM = 0.999
-#: Most Newton corrections of one step (see JogController._correct).
-CORRECTOR_ITERATIONS = 3
-#: Tolerance [rad] on a configuration given slightly outside its joint limits.
-LIMIT_TOLERANCE = 1e-9
-#: Range of the bounds of ``task_limits`` (a task coordinate is a length or an angle).
-TASK_LIMIT = Range(-1e3, 1e3, "m or rad")
-#: Largest task command [m/s, rad/s] the solver is given: a larger one is scaled down to it,
-#: direction kept (it is far beyond every velocity limit anyway), so J^+ xdot cannot overflow.
-COMMAND_LIMIT = 1e6
 
-
-def _joint_metric(model: pin.Model, joint_weights: Sequence[float] | None) -> np.ndarray:
-    """The inverse joint weights (nv,) of the weighted least-norm inverse: 1 / ``joint_weights``,
-    or by default 1 for every joint but the rail (:data:`RAIL_WEIGHT`)."""
-    if joint_weights is None:
-        metric = np.ones(model.nv)
-        if model.existFrame("dh_0") and model.existJointName("joint_1") and model.nv >= 7:
-            metric[model.joints[model.getJointId("joint_1")].idx_v] = 1.0 / RAIL_WEIGHT
-        return metric
-    if isinstance(joint_weights, str) or not isinstance(joint_weights, Sequence | np.ndarray):
-        raise ParameterError(f"joint_weights must be {model.nv} numbers, got {joint_weights!r}")
-    weights = np.array([real("joint_weights", w, within=WEIGHT) for w in joint_weights])
-    if weights.shape != (model.nv,):
-        raise ParameterError(f"joint_weights must have {model.nv} values, got {weights.size}")
-    return 1.0 / weights
-
-
-@dataclass(frozen=True)
-class GuardReport:
-    """What a :class:`Guard` found for one step: ``scale`` in [0, 1] applied to the whole
-    joint velocity (1 = free, 0 = halted), the smallest ``clearance`` [m] and the ``closest``
-    pair (e.g. ``"cell_6 - inlet_1"``) to tell the operator."""
-
-    scale: float
-    clearance: float
-    closest: str
-
-
-class Guard(Protocol):
-    """A safety check of the planned motion from ``q`` to ``q_next`` (e.g. exact 3D
-    distances, :class:`robin_pin.clearance.ClearanceGuard`)."""
-
-    def check(self, q: np.ndarray, q_next: np.ndarray) -> GuardReport:
-        """The scale to apply to the step and what limited it."""
-
-
-class JogStep(NamedTuple):
-    """Result of :meth:`JogController.step`.
-
-    ``q`` (n,) next configuration [rad]; ``qdot`` (n,) = (q - q_input) / dt, the joint
-    velocities [rad/s] that take the robot there; ``x`` task states at the input
-    configuration (the coordinates for developed-view tasks, l unwrapped); ``error`` (m,)
-    reference minus state of the held (or tracked) coordinates; ``sigma_min`` smallest
-    singular value of the task Jacobian; ``damping`` lambda used (0 = the plain
-    pseudo-inverse); ``velocity_scale`` <= 1, the factor applied to the task motion to
-    respect the velocity limits (1 = as commanded); ``null_space_scale`` in [0, 1], the
-    share of the null-space motion kept within the velocity limits (the task has
-    priority); ``limited_joints`` joints stopped at a position limit; ``frame_degenerate``
-    a moving frame F_f was undefined (eq. 9); ``guard`` the :class:`GuardReport` of the
-    controller's guard (None without one).
-    """
-
-    q: np.ndarray
-    qdot: np.ndarray
-    x: np.ndarray
-    error: np.ndarray
-    sigma_min: float
-    damping: float
-    velocity_scale: float
-    null_space_scale: float
-    limited_joints: tuple[str, ...]
-    frame_degenerate: bool = False
-    guard: GuardReport | None = None
-    safety: SafetyReport | None = None
-
-    @property
-    def guarded(self) -> bool:
-        """The guard slowed or halted this step."""
-        return self.guard is not None and self.guard.scale < 1.0
-
-    @property
-    def damped(self) -> bool:
-        return self.damping > 0.0
-
-    @property
-    def velocity_limited(self) -> bool:
-        return self.velocity_scale < 1.0
-
-    @property
-    def position_limited(self) -> bool:
-        return bool(self.limited_joints)
-
-    @property
-    def acceleration_limited(self) -> bool:
-        """A joint acceleration limit shortened the step (the 3D safety layer's)."""
-        return self.safety is not None and self.safety.acceleration_limited
-
-    @property
-    def limited(self) -> bool:
-        """A velocity, position or acceleration limit acted on the step."""
-        return self.velocity_limited or self.position_limited or self.acceleration_limited
-
-
-class _Real:
-    """A float setting of the controller, checked against its range whenever it is set."""
-
-    def __init__(self, within: Range | None = None) -> None:
-        self.within = within
-
-    def __set_name__(self, owner: type, name: str) -> None:
-        self.name, self.slot = name, "_" + name
-
-    def __get__(self, controller: object, owner: type | None = None) -> float:
-        return getattr(controller, self.slot)
-
-    def __set__(self, controller: object, value: object) -> None:
-        setattr(controller, self.slot, real(self.name, value, within=self.within))
-        controller.__dict__["_gains"] = None  # the compiled step's gains, made again
-
-
-class _Switch(_Real):
-    """A bool setting of the controller, checked whenever it is set."""
-
-    def __get__(self, controller: object, owner: type | None = None) -> bool:
-        return getattr(controller, self.slot)
-
-    def __set__(self, controller: object, value: object) -> None:
-        if not isinstance(value, bool | np.bool_):
-            raise ParameterError(f"{self.name} must be True or False, got {value!r}")
-        setattr(controller, self.slot, bool(value))
-        controller.__dict__["_gains"] = None
-
-
-class JogController:
+class JogController(GeneralPath):
     """Developed-view JOG of ``frame`` with null-space optimisation of w(q) (eq. 11, 30).
 
     ``robot``: a ``pin.RobotWrapper`` or ``pin.Model`` (any robot; the pipe axis is z_0).
@@ -785,78 +642,6 @@ class JogController:
             assert self._safety is not None  # saved.safety is its state
             self._safety.restore(saved.safety)
 
-    def _step(self, q, xdot, dt, target) -> JogStep:
-        plan = self._plan if self._stack is None else self._plan_developed_view
-        last = self._last_qdot  # the velocity the robot has, when q continues the last step
-        if last is None or not _continues(q, self._last_q, self._joints[_JUMP], dt):
-            last = _NONE
-        previous_qdot = last
-        xdot, task_limited = self._limit_command(xdot, dt)
-        was_jogged = self._jogged.copy() if self._safety is not None else None
-        q, states, x, error, jac, solution = plan(q, xdot, dt, target)
-        safety = None
-        if self._safety is not None:  # data holds the kinematics at q
-            solution, safety = self._make_safe(q, jac, solution, previous_qdot, dt)
-            singular = self._tilt is not None and bool(abs(x[self._tilt]) > TILT_SINGULAR)
-            if task_limited or singular:
-                safety = safety._replace(
-                    task_limited=task_limited + safety.task_limited, heading_singular=singular
-                )
-        if self._task_limits is not None:
-            self._last_x = x + solution.promised
-        degenerate = bool(self._degenerable) and any(t.degenerate for t in self._degenerable)
-        if self.corrector and solution.movable:  # else every joint is stopped or locked
-            q_next, qdot = self._correct(q, jac, states, solution, dt)
-        else:
-            q_next, qdot = solution.q_next, solution.qdot.copy()
-        report = None
-        if self.guard is not None:
-            report = self.guard.check(q.copy(), q_next.copy())  # the guard cannot edit them
-            if (
-                not isinstance(report, GuardReport)
-                or isinstance(report.scale, bool)
-                or not isinstance(report.scale, numbers.Real)
-                or not 0.0 <= report.scale <= 1.0
-            ):
-                raise ParameterError(
-                    f"guard {self.guard!r} must return a GuardReport with a scale in [0, 1], "
-                    f"got {report!r}"
-                )
-            if report.scale < 1.0:  # slow down along the same direction (or halt)
-                qdot = qdot * report.scale
-                q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)
-        if safety is not None:
-            assert self._safety is not None  # safety is its report
-            qdot, shortened = self._safety.limit_acceleration(
-                qdot, previous_qdot, dt, jac, solution.free, self._vlimit
-            )
-            if shortened:
-                q_next = np.minimum(np.maximum(q + qdot * dt, self.lower), self.upper)
-                qdot = (q_next - q) / dt
-                safety = safety._replace(acceleration_limited=True)
-                # a coordinate released while the joints still brake is held where it comes
-                # to rest, not pulled back to where it was released
-                self._jogged |= was_jogged
-        self._last_q = q_next.copy()
-        self._last_qdot = qdot.copy()
-        limited = solution.limited
-        return JogStep(
-            q_next,
-            qdot,
-            x,
-            error,
-            solution.sigma_min,
-            solution.damping,
-            solution.scale * solution.shrink,
-            solution.beta,
-            tuple(self.joint_names[i] for i in np.flatnonzero(limited))
-            if solution.any_limited
-            else (),
-            degenerate,
-            report,
-            safety,
-        )
-
     def _checked_limits(self, limits: dict[str, tuple[float, float]]) -> np.ndarray | None:
         """``task_limits`` as bounds (2, dim), or None without any."""
         if not isinstance(limits, dict):
@@ -907,188 +692,6 @@ class JogController:
             values = padded
         return _kernel_vector(values, self.dim, name)
 
-    def _make_safe(self, q, jac, solution, previous_qdot, dt):
-        """The plan's solution made safe by the 3D layer (:meth:`SafetyLayer.constrain`)."""
-        qdot, report = self._safety.constrain(
-            q, solution.qdot, previous_qdot, dt, jac, solution.free, self._limits,
-        )  # fmt: skip
-        if report.reason.startswith(self._on_surface):  # the probe face on the surface
-            report = report._replace(task_limited=self._heights)
-        if qdot is solution.qdot:
-            return solution, report
-        step = qdot * dt
-        q_next = np.minimum(np.maximum(q + step, self.lower), self.upper)
-        safe = solution._replace(
-            qdot=qdot, q_next=q_next, promised=jac @ step, reach=float(np.abs(step).max()),
-            movable=bool(np.any(step != 0.0)) and solution.movable,
-        )  # fmt: skip
-        return safe, report
-
-    def _checked(self, q: np.ndarray, xdot: np.ndarray, dt: float) -> np.ndarray:
-        """``q`` checked and clipped to the limits (:func:`_check_inputs`), after a
-        :meth:`reset` when it is a new start."""
-        last = _NONE if self._last_q is None else self._last_q
-        status, checked, new_start = _check_inputs(q, xdot, LIMIT_TOLERANCE, last, self._joints, dt)
-        if status:  # raise the error that names the bad value
-            self._check_q(q)
-            check_vector(xdot, self.dim, "xdot")
-        if new_start:
-            self.reset()  # a new start: hold the coordinates where this q puts them
-        return checked
-
-    def _plan_developed_view(self, q, xdot, dt, target):
-        """:meth:`_plan` for a stack of developed-view tasks, compiled in one kernel (the
-        same arithmetic, input checks included); the states are the kept array (dim,)."""
-        tracking = target is not None
-        target = (
-            check_vector(self.command(target, "target"), self.dim, "target").copy()
-            if tracking
-            else _NONE
-        )
-        pin.computeJointJacobians(self.model, self.data, q)  # as _kinematics, inline
-        pin.updateFramePlacements(self.model, self.data)
-        status, x, error, q_next, *scalars = self._developed_view_kernel(
-            q, xdot, dt, tracking, target
-        )
-        if status == _CLIPPED:  # the kernel asks for q clipped to the limits first
-            q = self._checked(q, xdot, dt)
-            self._kinematics(q)
-            result = self._developed_view_kernel(q, xdot, dt, tracking, target)
-            status, x, error, q_next, *scalars = result
-        if status:
-            self._raise(status, q, xdot, dt, error)
-        self._reference, self._previous = self._kept[:2]
-        jac, limited, free, inverse, promised, qdot = self._work
-        sigma_min, damping, scale, beta, reach, movable, any_limited, shrink = scalars
-        solution = _Solution(
-            qdot, q_next, limited, free, inverse, sigma_min, damping, scale, beta, promised,
-            reach, movable, any_limited, shrink,
-        )  # fmt: skip
-        return q, self._previous, x, error, jac, solution
-
-    def _raise(
-        self, status: int, q: np.ndarray, xdot: np.ndarray, dt: float, error: np.ndarray
-    ) -> None:
-        """The error of a failed compiled step, naming the bad value."""
-        if status == _BAD_INPUT:
-            self._checked(q, xdot, dt)
-        elif status == _OVERFLOW:
-            _overflow(xdot, error)
-        elif status == _POINT_ON_AXIS:
-            point_coordinates(self._point_data()[0], self.radius)  # names the point
-        else:
-            self._evaluate([None] * len(self.tasks))  # the SingularityError of a task frame
-        raise AssertionError(f"status {status} of the compiled step raised nothing")
-
-    def _developed_view_kernel(self, q, xdot, dt, tracking, target):
-        """:func:`_developed_view_step` with this controller's arrays."""
-        if self._copied:
-            self._placement_table()
-        optimize = self._optimize
-        return _developed_view_step(
-            q, xdot, dt, _NONE if self._last_q is None else self._last_q, tracking, target,
-            self._reference is not None, self._feedback_gain,
-            self._null_space_gain if optimize and self.points else 0.0,
-            self._joint_limit_gain if optimize else 0.0, self._damping_threshold,
-            self._max_damping, *self._static_step,
-        )  # fmt: skip
-
-    def _plan(self, q, xdot, dt, target):
-        """The step up to the corrector for any tasks: their states (list) and stacked
-        (x), the error (dim,), the stacked Jacobian (dim, n) and the :class:`_Solution` (with
-        the shrink factor of a too large command), after the input checks (q returned
-        clipped)."""
-        q = self._checked(q, xdot, dt)
-        self._kinematics(q)
-        previous = [None] * len(self.tasks) if self._previous is None else self._previous
-        states, jac = self._evaluate(previous)
-        if target is not None:
-            sizes = np.cumsum([state.size for state in states])
-            target = check_vector(target, int(sizes[-1]), "target").copy()
-            references = np.split(target, sizes[:-1])
-        elif self._reference is None:
-            references = [state.copy() for state in states]
-        else:  # a coordinate released now is held where this step finds it (after its jog)
-            jogged = self._split((xdot != 0.0) | self._jogged)
-            references = [
-                task.slide(reference, state, mask)
-                for task, reference, state, mask in zip(
-                    self.tasks, self._reference, states, jogged, strict=True
-                )
-            ]
-        errors = [
-            task.error(r, x) for task, r, x in zip(self.tasks, references, states, strict=True)
-        ]
-        error = errors[0] if len(errors) == 1 else np.concatenate(errors)
-        with np.errstate(over="ignore", invalid="ignore"):  # checked just below
-            command = xdot + self.feedback_gain * error
-        size = float(np.abs(command).max())
-        if not math.isfinite(size):
-            _overflow(xdot, error)
-        self._reference, self._jogged = references, xdot != 0.0
-        shrink = COMMAND_LIMIT / size if size > COMMAND_LIMIT else 1.0
-        gradient = NO_GRADIENT
-        if self.optimize and self.points and self.null_space_gain > 0.0:
-            gradient = self.null_space_gain * self.objective_function.gradient(*self._point_data())
-        if self.optimize and self.joint_limit_gain > 0.0:
-            middle, half_range2 = self._joints[_MIDDLE], self._joints[_HALF_RANGE2]
-            centring = -self.joint_limit_gain * (q - middle) / half_range2
-            gradient = centring if gradient is NO_GRADIENT else gradient + centring
-        solved = solve(
-            q, jac, command * shrink, gradient, self._locked, self.lower, self.upper,
-            self._joints[_VMAX], dt, self.damping_threshold, self.max_damping,
-            self._joints[_METRIC],
-        )  # fmt: skip
-        self._previous = states
-        solution = _Solution(*solved, shrink)
-        return q, states, np.concatenate(states), error, jac, solution
-
-    def _correct(self, q, jac, states, solution, dt) -> tuple[np.ndarray, np.ndarray]:
-        """Newton corrections at ``q_next`` so that the task moves by what the linear model
-        promised (``solution.promised`` = J dq): a null-space step then leaves the task still
-        and a jogged coordinate moves as commanded, up to O(|dq|^3) after one correction;
-        another one is made while |last correction| |dq| > 1e-11 (three at most: the
-        Jacobian at q is reused, so each one gains a factor ~|dq|). A correction that would
-        cross a position or velocity limit is not applied
-        (:func:`robin_pin.solver.correction`). Returns q_next and qdot = (q_next - q) / dt."""
-        model, data = self.model, self.data
-        fixed = (q, jac, solution.free, solution.inverse, solution.promised)
-        q_next, qdot = solution.q_next, None
-        for _ in range(CORRECTOR_ITERATIONS):
-            pin.forwardKinematics(model, data, q_next)
-            for i in self._frame_ids:
-                pin.updateFramePlacement(model, data, i)
-            if self._stack is None:
-                moved = self._measure(self._placements, states)
-                errors = [
-                    task.error(a, b) for task, a, b in zip(self.tasks, states, moved, strict=True)
-                ]
-                error = errors[0] if len(errors) == 1 else np.concatenate(errors)
-                q_next, again = correction(
-                    q, q_next, jac, solution.free, solution.inverse, solution.promised + error,
-                    self.lower, self.upper, self.velocity_limit, dt, solution.reach,
-                    self._joints[_METRIC],
-                )  # fmt: skip
-            else:
-                if self._copied:
-                    self._placement_table()
-                status, q_next, qdot, again = _developed_view_correction(
-                    states, q_next, *fixed, dt, solution.reach, *self._static_correction
-                )
-                if status:
-                    self._measure(self._placements, [None] * len(self.tasks))  # raises it
-                    raise AssertionError(f"status {status} of the correction raised nothing")
-            if not again:
-                break
-        return q_next, (q_next - q) / dt if qdot is None else qdot
-
-
-#: The settings of a controller that may change after construction (the _Real properties).
-_SETTINGS = (
-    "null_space_gain", "feedback_gain", "damping_threshold", "max_damping", "joint_limit_gain",
-    "optimize", "corrector",
-)  # fmt: skip
-
 
 class _Owned(NamedTuple):
     """The controller's own copy of the robot: its model, collision model (or None) and
@@ -1117,135 +720,3 @@ def _rebuild(owned: _Owned, arguments: dict, state: _Saved, in_kept: tuple[bool,
         state = state._replace(jogged=kept[2])
     controller._restore(state)
     return controller
-
-
-def _non_finite(q: np.ndarray, qdot: np.ndarray) -> NoReturn:
-    """The error of a step whose result is not finite (nothing was changed)."""
-    raise ConfigurationError(
-        f"the step gave a non-finite joint command (q = {q.tolist()}, qdot = {qdot.tolist()}); "
-        "nothing was changed"
-    )
-
-
-def _overflow(xdot: np.ndarray, error: np.ndarray) -> None:
-    """The error of a command xdot + K e that overflows."""
-    raise ConfigurationError(
-        f"the command xdot + K e overflows: xdot = {xdot.tolist()}, e = {error.tolist()} (the "
-        "held or target coordinates minus the state: a target far off?)"
-    )
-
-
-def _kernel_vector(values: object, size: int, name: str) -> np.ndarray:
-    """``values`` as a C-contiguous, writeable float array (size,), copied when it is not
-    (numba would compile the kernels anew for read-only or strided arrays)."""
-    array = as_vector(values, size, name)
-    return array if array.flags.carray else array.copy()
-
-
-#: Reference / previous / last-configuration argument of the compiled kernels: "none".
-_NONE = np.zeros(0)
-_FLOAT = np.dtype(np.float64)
-#: Status codes of the compiled step beyond those of the developed view (1, 2).
-_OVERFLOW, _POINT_ON_AXIS, _BAD_INPUT, _CLIPPED, _NON_FINITE = 3, 4, 5, 6, 7
-#: Rows of JogController._joints: position limits, velocity limits with and without the
-#: headroom, middle and squared half range of each joint, largest jump of a continued run.
-#: last row: the inverse joint weights of the weighted least-norm inverse (``metric``).
-_LOWER, _UPPER, _VMAX, _VLIMIT, _MIDDLE, _HALF_RANGE2, _JUMP, _METRIC = range(8)
-
-#: The compiled step (src/robin_core/jog.cpp): whether q continues the last step, the input
-#: checks (status, q clipped, new start), the plan of a developed-view stack (eq. 11, 19-30)
-#: and one Newton correction of it.
-_continues, _check_inputs = core._continues, core._check_inputs
-_developed_view_step, _developed_view_correction = (
-    core._developed_view_step,
-    core._developed_view_correction,
-)
-
-
-class _Saved(NamedTuple):
-    """The state of a :class:`JogController` that a step changes (see ``_save``)."""
-
-    kept: tuple[np.ndarray, ...]
-    reference: np.ndarray | list[np.ndarray] | None
-    previous: np.ndarray | list[np.ndarray] | None
-    last_q: np.ndarray | None
-    last_qdot: np.ndarray | None
-    last_x: np.ndarray | None
-    jogged: np.ndarray
-    safety: tuple[np.ndarray, ...] | None
-
-
-class _Solution(NamedTuple):
-    """What :func:`robin_pin.solver.solve` found (the inverse is reused by the corrector),
-    and the shrink factor of a too large command."""
-
-    qdot: np.ndarray
-    q_next: np.ndarray
-    limited: np.ndarray
-    free: np.ndarray
-    inverse: np.ndarray
-    sigma_min: float
-    damping: float
-    scale: float
-    beta: float
-    promised: np.ndarray
-    reach: float
-    movable: bool
-    any_limited: bool
-    shrink: float
-
-
-def _refuse_options(preset: str, options: dict, own: tuple[str, ...]) -> None:
-    """A ParameterError when ``options`` sets what the ``preset`` controller sets itself."""
-    taken = [name for name in own if name in options]
-    if taken:
-        raise ParameterError(
-            f"{preset} sets {', '.join(taken)} itself; build a JogController for other ones"
-        )
-
-
-def conventional_controller(
-    robot: pin.RobotWrapper | pin.Model, pipe_radius: float, **options: Any
-) -> JogController:
-    """The 7-DoF conventional part (report section 1): l, z, h of O7 and the heading alpha of
-    its last link (z_6), plus the heights h of O3 and O5; q7 is left out (locked).
-    Command ``xdot = [dl, dz, dh of O7, dalpha, dh3, dh5]``."""
-    radius = check_radius(pipe_radius)
-    tasks = [
-        DevelopedViewTask("dh_7", radius, ("l", "z", "h")),
-        DevelopedViewTask("dh_6", radius, ("alpha",)),
-        DevelopedViewTask("dh_3", radius, ("h",)),
-        DevelopedViewTask("dh_5", radius, ("h",)),
-    ]
-    _refuse_options("conventional_controller", options, ("tasks", "points"))
-    options.setdefault("locked_joints", ("joint_7",))
-    # the heights of O3 and O5 move little per radian (L2 is short): sigma_min is about
-    # 0.003-0.01 at typical poses, so damping starts lower than for the 13-DoF JOG
-    options.setdefault("damping_threshold", 1e-3)
-    return JogController(robot, radius, tasks=tasks, points=(), **options)
-
-
-def alternative_controller(
-    robot: pin.RobotWrapper | pin.Model, frame: str = "ee", **options: Any
-) -> JogController:
-    """The 6-DoF alternative part alone (report section 2): 5-DoF JOG of the tool position
-    and its x_6 direction in the moving frame F_f (eq. 7-10), minimal-norm joint velocities
-    (eq. 12). Command ``xdot = [x, y, z, rot_x, rot_y]`` in [m/s] and [rad/s], in F_f.
-    ``pipe_radius`` [m] (default: the one ``robot`` was loaded for) is the 3D safety
-    layer's main pipe: mount the chain outside it (``load("alternative", base=...)``)."""
-    _refuse_options("alternative_controller", options, ("tasks", "points"))
-    options.setdefault("pipe_radius", loaded_pipe_radius(robot))
-    if options["pipe_radius"] is None:
-        raise ParameterError("alternative_controller: pass pipe_radius (the robot has none)")
-    return JogController(robot, tasks=[MovingFrameTask(frame)], points=(), **options)
-
-
-__all__ = [
-    "COORDINATES",
-    "EXTREMAL_FRAMES",
-    "JogController",
-    "JogStep",
-    "alternative_controller",
-    "conventional_controller",
-    "extremal_frames",
-]
