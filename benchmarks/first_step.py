@@ -35,12 +35,13 @@ scenario = load_scenario("seed")
 robot = scenario.load_robot()
 t2 = time.perf_counter()
 controller = scenario.controller(robot)
-q = scenario.start_configuration(robot, controller)
+q = scenario.start_configuration(robot, controller)  # the SRDF home, checked in 3D
 t3 = time.perf_counter()
 step = controller.step(q, np.asarray(scenario.script[0].xdot, float), scenario.dt)
 t4 = time.perf_counter()
 assert np.isfinite(step.q).all()
-phases = {"import": t1 - t0, "load": t2 - t1, "controller": t3 - t2, "first step": t4 - t3}
+phases = {"import": t1 - t0, "load": t2 - t1, "controller": t3 - t2, "first step": t4 - t3,
+          "total": t4 - t0}
 print(json.dumps(phases))
 """
 
@@ -59,10 +60,10 @@ def main() -> None:
             [sys.executable, "-c", CHILD], capture_output=True, text=True, check=True, cwd=ROOT
         )
         runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
-    print(f"fresh process, median of {args.repeats} [s]:")
+    print(f"fresh process, median of {args.repeats} [ms] (import to first step):")
     for phase in runs[0]:
-        values = [run[phase] for run in runs]
-        print(f"  {phase:<11} {statistics.median(values):8.3f}  (min {min(values):.3f})")
+        values = [1e3 * run[phase] for run in runs]
+        print(f"  {phase:<11} {statistics.median(values):8.2f}  (min {min(values):.2f})")
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ from robin_pin import output
 from robin_pin.checks import LENGTH
 from robin_pin.exceptions import OutputError, RobinError
 from robin_pin.jog import JogController
+from robin_pin.output import files as output_files
 from robin_pin.programs import clearance as clearance_program
 from robin_pin.programs import jog as jog_program
 from robin_pin.programs import weld as weld_program
@@ -615,7 +616,7 @@ def test_an_interrupt_never_leaves_a_temporary_file(tmp_path, monkeypatch):
         raise KeyboardInterrupt
     assert path.read_text() == "old" and os.listdir(tmp_path) == ["result.txt"]
     # Ctrl-C just after the temporary file is made, before anything could remove it
-    made = output.tempfile.mkstemp
+    made = output_files.tempfile.mkstemp
 
     def mkstemp(*args, **kwargs):
         handle = made(*args, **kwargs)
@@ -623,7 +624,7 @@ def test_an_interrupt_never_leaves_a_temporary_file(tmp_path, monkeypatch):
         time.sleep(0.01)  # delivered here unless held back
         return handle
 
-    monkeypatch.setattr(output.tempfile, "mkstemp", mkstemp)
+    monkeypatch.setattr(output_files.tempfile, "mkstemp", mkstemp)
     for opened in (output.atomic_open, output.atomic_path):
         with pytest.raises(KeyboardInterrupt), opened(path):
             pytest.fail("the interrupt came after the file was opened")
@@ -637,7 +638,7 @@ def test_a_full_disk_is_an_output_error_and_the_old_file_stays(tmp_path, monkeyp
     def full(fd: int) -> None:
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(output.os, "fsync", full)  # where a full disk shows (flush, fsync)
+    monkeypatch.setattr(output_files.os, "fsync", full)  # where a full disk shows (flush, fsync)
     with pytest.raises(OutputError, match="No space left on device") as info:
         output.write_atomic(path, "new")
     assert isinstance(info.value, RobinError) and "result.txt" in str(info.value)
