@@ -180,7 +180,7 @@ def scattered_obstacles(count: int, controller, inputs, radius: float, seed: int
     terms), the rest uniform over l in [-pi R, pi R) and z in [-0.5, 1.5] m."""
     import numpy as np
 
-    from robin_pin import CircularObstacle
+    from robin_pin import Inlet
 
     rng = np.random.default_rng(seed)
     margin = controller.objective_function.margin
@@ -203,7 +203,7 @@ def scattered_obstacles(count: int, controller, inputs, radius: float, seed: int
             l = float(rng.uniform(-math.pi * radius, math.pi * radius))
             z = float(rng.uniform(-0.5, 1.5))
             r = float(rng.uniform(0.02, 0.08))
-        out.append(CircularObstacle(float(l), float(z), r))
+        out.append(Inlet(float(l), float(z), r))
     return out
 
 

@@ -82,7 +82,7 @@ class MatlabStyleJog:
 
     ``params``: the robot's lengths L1..L7 [m] and ``pipe_radius`` R [m] (as
     :func:`robin_pin.default_parameters`); ``obstacles``: objects with ``l``, ``z``,
-    ``radius``, ``weight`` (e.g. :class:`robin_pin.CircularObstacle`); the weights, margin
+    ``radius``, ``weight`` (e.g. :class:`robin_pin.Inlet`); the weights, margin
     and gain as :class:`robin_pin.JogController` takes them.
     """
 

@@ -386,6 +386,7 @@ def _find_server(pid: int) -> int:
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs Linux /proc")
+@pytest.mark.integration
 def test_jog_demo_stops_with_one_line_when_its_server_is_killed():
     child = pexpect.spawn(
         sys.executable,
@@ -798,6 +799,7 @@ def test_sigquit_in_cbreak_restores_the_terminal_and_interrupts():
     assert signal.getsignal(signal.SIGQUIT) == signal.SIG_DFL  # handed back
 
 
+@pytest.mark.integration
 def test_ctrl_backslash_ends_the_keyboard_jog_with_the_terminal_restored(tmp_path):
     """Ctrl-\\ (SIGQUIT) in jog_demo: one line, exit status 130, the run kept, and the
     shell's terminal echoes again (stty run after it in the same terminal)."""

@@ -17,7 +17,7 @@ import pytest
 from conftest import random_configuration
 
 import robin_pin
-from robin_pin import REPORT_COORDINATES, CircularObstacle, JogController
+from robin_pin import REPORT_COORDINATES, Inlet, JogController
 from robin_pin.tasks import DevelopedViewTask
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
@@ -56,9 +56,9 @@ def obstacles_on_the_arm(robot, q):
     points = JogController(robot, RADIUS).objective_terms(q).points
     link = 0.5 * (points[2] + points[3])
     return [
-        CircularObstacle(points[1, 0] + 0.01, points[1, 1] - 0.01, 0.03),
-        CircularObstacle(link[0] - 0.01, link[1] + 0.015, 0.03),
-        CircularObstacle(-0.4, 1.2, 0.05, weight=2.0),
+        Inlet(points[1, 0] + 0.01, points[1, 1] - 0.01, 0.03),
+        Inlet(link[0] - 0.01, link[1] + 0.015, 0.03),
+        Inlet(-0.4, 1.2, 0.05, weight=2.0),
     ]
 
 

@@ -16,7 +16,7 @@ from finite_difference import numerical_jacobian
 
 import robin_pin
 import robin_pin.jog
-from robin_pin import CircularObstacle, InletObstacle, JogController
+from robin_pin import Inlet, JogController
 from robin_pin.kinematics import lwa_jacobians, placement_table, support_mask
 from robin_pin.solver import symmetric_eigen
 from robin_pin.tasks import DevelopedViewTask, developed_view_arrays, developed_view_stack
@@ -51,9 +51,9 @@ def obstacles_near(controller, q):
     points = controller.objective_terms(q).points
     link = 0.5 * (points[2] + points[3])
     return [
-        CircularObstacle(points[1, 0] + 0.01, points[1, 1] - 0.01, 0.03),
-        InletObstacle(link[0] - 0.01, link[1] + 0.015, 0.03),
-        CircularObstacle(-0.4, 1.2, 0.05, weight=2.0),
+        Inlet(points[1, 0] + 0.01, points[1, 1] - 0.01, 0.03),
+        Inlet(link[0] - 0.01, link[1] + 0.015, 0.03, envelope="exact"),
+        Inlet(-0.4, 1.2, 0.05, weight=2.0),
     ]
 
 

@@ -20,6 +20,9 @@ from robin_pin.runs import run_scenario
 from robin_pin.safety_report import CONTACT_DEPTH
 from robin_pin.scenario import parse_scenario
 
+#: programs, pseudo-terminals, a browser or a long run: pytest -m integration
+pytestmark = pytest.mark.integration
+
 ROOT = Path(__file__).resolve().parents[1]
 #: The oracle samples surfaces about 1.4 mm apart: its distance can be that much too large.
 SAMPLING = 0.0015

@@ -11,7 +11,7 @@ from conftest import random_configuration
 
 import robin_pin
 from robin_pin.jog import JogController, alternative_controller, conventional_controller
-from robin_pin.objective import CircularObstacle
+from robin_pin.plant import Inlet
 from robin_pin.runs import run_scenario, summarize
 
 RADIUS = 0.203
@@ -19,7 +19,7 @@ DT = 0.004
 
 
 def seed_controller(robot, **kw):
-    obstacles = [CircularObstacle(-0.17, 0.30, 0.05), CircularObstacle(0.10, 0.62, 0.06)]
+    obstacles = [Inlet(-0.17, 0.30, 0.05), Inlet(0.10, 0.62, 0.06)]
     options = {"height_weights": 20.0, "obstacle_weights": 200.0, **kw}
     return JogController(robot, RADIUS, obstacles, 0.08, **options)
 
@@ -70,7 +70,7 @@ def test_internal_reconfiguration_climbs_w_with_the_probe_still(full_robot):
     ctrl = JogController(
         full_robot,
         RADIUS,
-        [CircularObstacle(l8 + 0.012, z8 - 0.008, 0.04)],
+        [Inlet(l8 + 0.012, z8 - 0.008, 0.04)],
         0.08,
         height_weights=20.0,
         obstacle_weights=200.0,
@@ -194,7 +194,7 @@ def test_generic_robot_from_example_robot_data_jogs_round_a_pipe():
         "frame": "tool0",
         "points": ("forearm_link", "wrist_1_link", "wrist_3_link"),
     }
-    obstacles = [CircularObstacle(0.3, 0.2, 0.05)]
+    obstacles = [Inlet(0.3, 0.2, 0.05)]
     # the 3D safety layer takes boxes and cylinders only, not the UR5's meshes: said clearly
     with pytest.raises(robin_pin.ParameterError, match=r"BVHModel.* is not supported"):
         JogController(ur5, radius, obstacles, **options)

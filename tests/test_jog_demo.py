@@ -32,6 +32,9 @@ from robin_pin.keyboard import (
 from robin_pin.programs import jog as demo
 from robin_pin.runs import run_scenario
 
+#: programs, pseudo-terminals, a browser or a long run: pytest -m integration
+pytestmark = pytest.mark.integration
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "jog_demo.py"
 

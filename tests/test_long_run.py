@@ -25,8 +25,12 @@ About 10-20 s on 2 cores.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import robin_pin
+
+#: programs, pseudo-terminals, a browser or a long run: pytest -m integration
+pytestmark = pytest.mark.integration
 
 DT = 0.004
 STEPS = 100_000

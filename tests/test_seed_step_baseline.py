@@ -18,7 +18,7 @@ import pytest
 from conftest import random_configuration
 
 import robin_pin
-from robin_pin import CircularObstacle
+from robin_pin import Inlet
 from robin_pin.scenario import load_scenario
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
@@ -69,9 +69,9 @@ def obstacles_near(baseline, q, rng):
     i = int(rng.integers(len(F) - 1))
     link = 0.5 * (F[i] + F[i + 1])
     return [
-        CircularObstacle(F[i + 1][0] + 0.01, F[i + 1][1] - 0.01, 0.03),
-        CircularObstacle(link[0] - 0.01, link[1] + 0.015, 0.03, weight=1.5),
-        CircularObstacle(-0.4, 1.2, 0.05, weight=2.0),
+        Inlet(F[i + 1][0] + 0.01, F[i + 1][1] - 0.01, 0.03),
+        Inlet(link[0] - 0.01, link[1] + 0.015, 0.03, weight=1.5),
+        Inlet(-0.4, 1.2, 0.05, weight=2.0),
     ]
 
 

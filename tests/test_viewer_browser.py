@@ -21,6 +21,9 @@ from robin_pin.developed_view import point_coordinates
 from robin_pin.plant import Inlet
 from robin_pin.viewer import RobinViewer, save_animation_html
 
+#: programs, pseudo-terminals, a browser or a long run: pytest -m integration
+pytestmark = pytest.mark.integration
+
 BROWSER = Path(os.environ.get("ROBIN_CHROMIUM", "/usr/lib/chromium/chromium-headless-shell"))
 # --no-sandbox: CI runs as root; SwiftShader gives WebGL without a GPU
 BROWSER_ARGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
