@@ -3,6 +3,7 @@
 from robin_pin.developed_view import COORDINATES, REPORT_COORDINATES, developed_view
 from robin_pin.exceptions import (
     ConfigurationError,
+    CoreError,
     FrameError,
     OutputError,
     ParameterError,
@@ -27,6 +28,7 @@ __all__ = [
     "Box",
     "CircularObstacle",
     "ConfigurationError",
+    "CoreError",
     "Cylinder",
     "FrameError",
     "GroupClearance",

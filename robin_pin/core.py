@@ -11,12 +11,7 @@ from __future__ import annotations
 
 import pinocchio
 
-from robin_pin.exceptions import RobinError
-
-
-class CoreError(RobinError, ImportError):
-    """robin_pin's compiled core is missing or was built for another pin release."""
-
+from robin_pin.exceptions import CoreError
 
 _REBUILD = "reinstall robin_pin with this pin (pip install --force-reinstall --no-deps <robin_pin>)"
 

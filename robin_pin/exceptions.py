@@ -31,3 +31,7 @@ class ScenarioError(RobinError, ValueError):
 class OutputError(RobinError, OSError):
     """A result cannot be written: the path is not writable, a directory, a symlink, or
     holds earlier results (pass ``force``)."""
+
+
+class CoreError(RobinError, ImportError):
+    """robin_pin's compiled core is missing or was built for another pin release."""

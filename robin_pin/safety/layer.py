@@ -1,48 +1,17 @@
-"""The JOG's 3D safety layer: every robot body stays out of the pipe, the inlets and the scene.
-
-The developed view is the operator's language; the robot's 3D bodies
-(:mod:`robin_pin.bodies`: capsules enclosing the URDF's collision geometry) are the safety
-model. Every step, at the configuration q:
-
-1. the signed distance d of every checked pair (:mod:`robin_pin.distances`): each body
-   against the main pipe (except the rail carriage, which runs on it), against every branch
-   inlet (a solid cylinder from the pipe axis to ``height`` above the surface) and every scene
-   obstacle, and the SRDF's body pairs (self-collision, the rail ring included);
-2. a safety distance d_s per pair: the allowance of the body's group
-   (:attr:`SafetySettings.clearance`), for the main pipe plus the as-built allowance
-   ``pipe_tolerance`` R + ``weld_cap`` (the probe against the pipe: ``contact``, 0: its face
-   may touch),
-   plus the stopping distance at the body's current approach speed v: v (T / 2 + dt), T the
-   time the joints need to stop within their acceleration limits;
-3. velocity dampers for the pairs within ``influence`` of d_s:
-   d_dot = n . v(witness) = A qdot >= -xi max(d - d_s, 0) / influence (xi =
-   ``approach_speed``): a body slows down as it nears d_s and stops there; a pair already
-   inside d_s may not get closer, and motion that increases a clearance is never held back;
-4. the planned qdot (from the weighted least-norm JOG solve) is kept if it satisfies them;
-   else it is changed in the null space of the task (the probe moves exactly as before)
-   with the least weighted norm; only if the null space cannot, the commanded task motion
-   is slowed (the largest share s in [0, 1] that the null space can make safe), down to a
-   halt (s = 0), and the step's :class:`SafetyReport` names the pair that forced it
-   (``"cell_11 - pipe 2.0 mm"``).
-
-Finally the joint acceleration limits: the step's change of qdot is shortened to them (a new
-start, whose velocity is unknown, is not limited). d_s contains the stopping distance, so
-a step shortened this way still stops before contact.
-"""
+"""The 3D safety layer of one controller (:class:`SafetyLayer`): its bodies, solids and
+pairs, the distances and their Jacobian, the step's constraint and report, the joint
+acceleration limits."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from robin_pin.bodies import ON_PIPE_LINKS, RobotBodies, robot_bodies
-from robin_pin.checks import ACCELERATION, DISTANCE, DURATION, MARGIN, RELATIVE, SPEED, real
-from robin_pin.core import core
 from robin_pin.distances import (
     BOX,
     CYLINDER,
@@ -53,80 +22,17 @@ from robin_pin.distances import (
 from robin_pin.exceptions import ParameterError
 from robin_pin.kinematics import placement_table, support_mask
 from robin_pin.plant import Inlet
+from robin_pin.safety.resolution import (
+    _check,
+    _excess,
+    _null_projector,
+    _pair_distances,
+    _rate_rows,
+    _resolve,
+)
+from robin_pin.safety.settings import FAR, SafetySettings
 from robin_pin.safety_report import CONTACT, GROUPS, GroupClearance, SafetyReport
 from robin_pin.scene import Box, Cylinder
-
-#: A pair farther than this beyond its d_s and the influence zone [m] is only bounded (by
-#: its bounding sphere: one distance call), not solved; its distance is then a lower bound.
-FAR = 0.02
-#: Resolution of the largest share s of the task motion that the null space can make safe.
-BISECTION_TOLERANCE = 1.0 / 64.0
-#: Tolerance [m/s] on a damper inequality.
-RATE_TOLERANCE = 1e-9
-
-
-#: d_s of each body group against the pipe, the inlets and the scene [m] by default.
-DEFAULT_CLEARANCE = GroupClearance(arm=0.003, holder=0.003, probe=0.003, contact=0.0)
-
-
-#: The accepted range of each scalar setting of :class:`SafetySettings` (``docs/ranges.md``).
-_RANGES = {
-    "pipe_tolerance": RELATIVE,
-    "weld_cap": DISTANCE,
-    "self_clearance": DISTANCE,
-    "influence": MARGIN,
-    "approach_speed": SPEED,
-    "acceleration_time": DURATION,
-}
-
-
-@dataclass(frozen=True)
-class SafetySettings:
-    """Settings of the 3D safety layer (lengths in [m], speeds in [m/s], times in [s]).
-
-    ``clearance``: d_s of each body group against everything (:class:`GroupClearance`; its
-    ``contact`` is the probe body's against the main pipe, 0: its face may touch the surface,
-    never go into it); ``pipe_tolerance`` [-] and ``weld_cap`` [m]: the as-built allowance
-    added to arm and holder against the main pipe, ``pipe_tolerance`` R + ``weld_cap``
-    (radius tolerance of 0.5 % and a weld cap of 2 mm by default); ``self_clearance``: d_s
-    between robot bodies; ``influence``: how far beyond d_s a damper starts; ``approach_speed`` xi:
-    the fastest approach at the start of the influence zone; ``acceleration_time``: the
-    joint acceleration limits are the velocity limits over this time (0.1 s: the rail 5,
-    the arm 10 and the snake 15 rad/s^2 by default) unless ``joint_acceleration`` (n,)
-    [rad/s^2] is given.
-    """
-
-    clearance: GroupClearance = DEFAULT_CLEARANCE
-    pipe_tolerance: float = 0.005
-    weld_cap: float = 0.002
-    self_clearance: float = 0.002
-    influence: float = 0.04
-    approach_speed: float = 0.2
-    acceleration_time: float = 0.1
-    joint_acceleration: tuple[float, ...] | None = None
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.clearance, GroupClearance):
-            raise ParameterError(
-                "clearance must be a GroupClearance(arm, holder, probe, contact), got "
-                f"{self.clearance!r}"
-            )
-        for name, value in zip(GroupClearance._fields, self.clearance, strict=True):
-            real(f"clearance.{name}", value, within=DISTANCE)
-        for name, within in _RANGES.items():
-            real(name, getattr(self, name), within=within)
-        if self.joint_acceleration is not None:
-            if isinstance(self.joint_acceleration, str | bytes) or not isinstance(
-                self.joint_acceleration, Sequence | np.ndarray
-            ):
-                raise ParameterError(
-                    f"joint_acceleration must be a sequence of numbers, got "
-                    f"{self.joint_acceleration!r}"
-                )
-            values = tuple(
-                real("joint_acceleration", v, within=ACCELERATION) for v in self.joint_acceleration
-            )
-            object.__setattr__(self, "joint_acceleration", values)
 
 
 class _Pairs(NamedTuple):
@@ -491,114 +397,3 @@ def _levers(model: pin.Model, frame_ids: np.ndarray, capsules) -> np.ndarray:
 
 #: Pair kinds: a body against a solid, or two bodies.
 _SOLID, _BODY = 0, 1
-
-
-#: max |qdot - previous| / (acceleration dt), 0 for an unknown ``previous`` ((0,)). (compiled:
-#: src/robin_core)
-_excess = core._excess
-
-
-#: The null-space projector N = F - J_f^T (J_f J_f^T)^+ J_f (n, n) of the task Jacobian ``jac`` (m,
-#: n) over the ``free`` joints (F = diag(free), J_f = J F): J N = 0, and N v is the least change in
-#: the null space (unweighted, like the objective's null-space term: the joint weights shape the
-#: task motion only). Singular task directions are dropped (:func:`robin_pin.solver.damped_inverse`
-#: without damping). (compiled: src/robin_core)
-_null_projector = core._null_projector
-
-
-def _feasible(qdot, A, bound, q, limits, dt) -> bool:
-    """qdot meets the dampers and the velocity limits and keeps q within its limits."""
-    lower, upper, vmax = limits
-    if A.shape[0] and np.any(A @ qdot < bound - RATE_TOLERANCE):
-        return False
-    if np.any(np.abs(qdot) > vmax * (1 + 1e-9)):
-        return False
-    step = q + qdot * dt
-    return not (np.any(step > upper + 1e-12) or np.any(step < lower - 1e-12))
-
-
-def _null_fix(qdot, N, A, bound, lam):
-    """qdot + delta with delta the least change in the null space (delta = N y) that meets
-    every damper A (qdot + delta) >= bound (:func:`_least_change`, warm-started from and
-    updating the multipliers ``lam`` (k,)), or None."""
-    G = A @ N
-    delta = _least_change(G, bound - A @ qdot, lam)
-    current = qdot + N @ delta
-    if np.any(A @ current < bound - 1e-7):
-        return None
-    return current
-
-
-#: The least-norm y (n,) with G y >= need (k,), by Hildreth's dual coordinate ascent on the
-#: multipliers ``lam`` (k,) >= 0 (updated in place: a warm start for a similar problem; it
-#: converges for any consistent set, redundant rows included); stops when no row is violated by
-#: more than 1e-9, when a sweep changes y by less than 1e-12 (an inconsistent set stalls), or after
-#: 200 sweeps (the caller checks the result). (compiled: src/robin_core)
-_least_change = core._least_change
-
-
-def _resolve(qdot, jac, free, A, bound, q, limits, dt):
-    """(safe qdot, task scale s, index of the binding damper): the least null-space change
-    of the planned qdot, then of its task part alone (the objective's null-space motion
-    dropped), then the largest share s in [0, 1] of the task part that the null space can
-    make safe (bisection), then the task part alone scaled to the dampers, then a halt."""
-    N = _null_projector(jac, free)
-    task = qdot - N @ qdot
-    binding = int(np.argmin(A @ qdot - bound))
-
-    lam = np.zeros(A.shape[0])  # the multipliers, carried from one attempt to the next
-
-    def attempt(base):
-        candidate = _null_fix(base, N, A, bound, lam)
-        ok = candidate is not None and _feasible(candidate, A, bound, q, limits, dt)
-        return candidate if ok else None
-
-    for base in (qdot, task):
-        best = attempt(base)
-        if best is not None:
-            return best, 1.0, -1
-    best, lo, hi = attempt(0.0 * task), 0.0, 1.0
-    if best is not None:
-        while hi - lo > BISECTION_TOLERANCE:
-            middle = 0.5 * (lo + hi)
-            candidate = attempt(middle * task)
-            if candidate is None:
-                hi = middle
-            else:
-                best, lo = candidate, middle
-        return best, lo, binding
-    scale = 1.0  # the null space cannot keep clear: the task motion alone, scaled
-    for rate, need in zip(A @ task, bound, strict=True):
-        if rate < need - RATE_TOLERANCE:
-            scale = min(scale, need / rate) if rate < 0.0 else 0.0
-    scale = max(scale, 0.0)
-    if _feasible(scale * task, A, bound, q, limits, dt):
-        return scale * task, scale, binding
-    return np.zeros_like(qdot), 0.0, binding
-
-
-#: Writes into ``work`` (pairs, 10) the distance, the witness points on the first and second body
-#: (6) and the normal (3) of every pair (``pairs`` (P, 4): kind, first, second, group). The bodies
-#: (B, 7 + n: a, b, radius in their frame, then their levers) are placed by the rows ``rows`` of
-#: the placement ``table`` (K, 12) [rotation column-major, translation]; ``pair_state`` (P, 2)
-#: holds each pair's allowance and slack. A pair farther than ``far`` beyond its allowance by the
-#: bound of its bounding spheres keeps that bound (a lower bound, with no witness). (compiled:
-#: src/robin_core)
-_pair_distances = core._pair_distances
-
-
-#: The rate rows (distance rate per joint velocity) of every pair into ``out`` (pairs, n).
-_rate_rows = core._rate_rows
-
-
-#: The velocity dampers of one step (module doc, steps 1-3), written into the buffers: the
-#: distances (``work``), rows A (k, n) and bounds (k,) of the dampers within the influence zone and
-#: their pair indices ``active``, the smallest distance per group (``state``: the last q (n,), the
-#: group minima (4,), the bodies' motion (B,)). ``settings``: influence, approach speed, far, the
-#: joints' acceleration limits (n,). d_s = the pair's allowance + the approach speed at
-#: ``previous_qdot`` ((0,): unknown) times (T / 2 + dt), T the stopping time within the
-#: acceleration limits. Far pairs are skipped while the joints' motion since the last call (the
-#: bodies' levers bound each one's displacement per radian of each joint) cannot have brought them
-#: near (:func:`_pair_distances`). Returns k, the pair with the smallest distance beyond its
-#: allowance and whether ``qdot`` violates a damper. (compiled: src/robin_core)
-_check = core._check
