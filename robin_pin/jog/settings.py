@@ -32,14 +32,14 @@ RAIL_WEIGHT = 1e-3
 #: Share of the velocity limits the solver plans with; the rest is room for the corrector.
 VELOCITY_HEADROOM = 0.999
 #: Most Newton corrections of one step (see JogController._correct).
-CORRECTOR_ITERATIONS = 3
+CORRECTOR_ITERATIONS: int = core.CORRECTOR_ITERATIONS  # defined in src/robin_core
 #: Tolerance [rad] on a configuration given slightly outside its joint limits.
-LIMIT_TOLERANCE = 1e-9
+LIMIT_TOLERANCE: float = core.LIMIT_TOLERANCE
 #: Range of the bounds of ``task_limits`` (a task coordinate is a length or an angle).
 TASK_LIMIT = Range(-1e3, 1e3, "m or rad")
 #: Largest task command [m/s, rad/s] the solver is given: a larger one is scaled down to it,
 #: direction kept (it is far beyond every velocity limit anyway), so J^+ xdot cannot overflow.
-COMMAND_LIMIT = 1e6
+COMMAND_LIMIT: float = core.COMMAND_LIMIT
 
 
 def _joint_metric(model: pin.Model, joint_weights: Sequence[float] | None) -> np.ndarray:

@@ -24,8 +24,7 @@ from robin_pin.kinematics import placement_table, support_mask
 from robin_pin.plant import Inlet
 from robin_pin.safety.resolution import (
     _check,
-    _excess,
-    _null_projector,
+    _limit_acceleration,
     _pair_distances,
     _rate_rows,
     _resolve,
@@ -349,26 +348,9 @@ class SafetyLayer:
         too large. Where that would leave the velocity limits ``vmax`` (n,) (both ends are
         within them, their split need not be), the whole change is shortened instead.
         Returns the velocity and whether it was shortened."""
-        if previous_qdot.size == 0:  # a new start: the velocity is unknown
-            return qdot, False
-        acceleration = self.joint_acceleration
-        excess = _excess(qdot, previous_qdot, acceleration, dt)
-        if excess <= 1.0:
-            return qdot, False
-        change = qdot - previous_qdot
-        null = _null_projector(jac, free) @ change
-        task = change - null
-        task_excess = _excess(previous_qdot + task, previous_qdot, acceleration, dt)
-        if task_excess > 1.0:  # the task's change alone is too large: shorten it, no null
-            out = previous_qdot + task / task_excess
-        else:
-            room = acceleration * dt - np.abs(task)  # >= 0: what the null-space change may use
-            with np.errstate(divide="ignore", invalid="ignore"):
-                share = np.where(np.abs(null) > 0.0, room / np.abs(null), np.inf)
-            out = previous_qdot + task + min(1.0, float(share.min())) * null
-        if np.any(np.abs(out) > vmax):  # between the two velocities: within both limits
-            out = previous_qdot + change / excess
-        return out, True
+        return _limit_acceleration(
+            qdot, previous_qdot, dt, jac, free, vmax, self.joint_acceleration
+        )
 
 
 def _levers(model: pin.Model, frame_ids: np.ndarray, capsules) -> np.ndarray:

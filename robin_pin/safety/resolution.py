@@ -5,10 +5,7 @@ make safe (bisection), the task motion alone scaled, a halt."""
 
 from __future__ import annotations
 
-import numpy as np
-
 from robin_pin.core import core
-from robin_pin.safety.settings import BISECTION_TOLERANCE, RATE_TOLERANCE
 
 #: max |qdot - previous| / (acceleration dt), 0 for an unknown ``previous`` ((0,)). (compiled:
 #: src/robin_core)
@@ -23,75 +20,21 @@ _excess = core._excess
 _null_projector = core._null_projector
 
 
-def _feasible(qdot, A, bound, q, limits, dt) -> bool:
-    """qdot meets the dampers and the velocity limits and keeps q within its limits."""
-    lower, upper, vmax = limits
-    if A.shape[0] and np.any(A @ qdot < bound - RATE_TOLERANCE):
-        return False
-    if np.any(np.abs(qdot) > vmax * (1 + 1e-9)):
-        return False
-    step = q + qdot * dt
-    return not (np.any(step > upper + 1e-12) or np.any(step < lower - 1e-12))
+#: (safe qdot, task share s kept, index of the binding damper or -1): the least null-space
+#: change of the planned qdot that meets every damper A qdot >= bound, then of its task part
+#: alone (the objective's null-space motion dropped), then the largest share s in [0, 1] of
+#: the task part that the null space can make safe (bisection to BISECTION_TOLERANCE), then
+#: the task part alone scaled to the dampers, then a halt; ``limits`` (3, n): lower, upper
+#: and velocity limits, kept (compiled: src/robin_core/resolution.cpp, shared with the
+#: one-call step).
+_resolve = core._resolve
 
 
-def _null_fix(qdot, N, A, bound, lam):
-    """qdot + delta with delta the least change in the null space (delta = N y) that meets
-    every damper A (qdot + delta) >= bound (:func:`_least_change`, warm-started from and
-    updating the multipliers ``lam`` (k,)), or None."""
-    G = A @ N
-    delta = _least_change(G, bound - A @ qdot, lam)
-    current = qdot + N @ delta
-    if np.any(A @ current < bound - 1e-7):
-        return None
-    return current
-
-
-#: The least-norm y (n,) with G y >= need (k,), by Hildreth's dual coordinate ascent on the
-#: multipliers ``lam`` (k,) >= 0 (updated in place: a warm start for a similar problem; it
-#: converges for any consistent set, redundant rows included); stops when no row is violated by
-#: more than 1e-9, when a sweep changes y by less than 1e-12 (an inconsistent set stalls), or after
-#: 200 sweeps (the caller checks the result). (compiled: src/robin_core)
-_least_change = core._least_change
-
-
-def _resolve(qdot, jac, free, A, bound, q, limits, dt):
-    """(safe qdot, task scale s, index of the binding damper): the least null-space change
-    of the planned qdot, then of its task part alone (the objective's null-space motion
-    dropped), then the largest share s in [0, 1] of the task part that the null space can
-    make safe (bisection), then the task part alone scaled to the dampers, then a halt."""
-    N = _null_projector(jac, free)
-    task = qdot - N @ qdot
-    binding = int(np.argmin(A @ qdot - bound))
-
-    lam = np.zeros(A.shape[0])  # the multipliers, carried from one attempt to the next
-
-    def attempt(base):
-        candidate = _null_fix(base, N, A, bound, lam)
-        ok = candidate is not None and _feasible(candidate, A, bound, q, limits, dt)
-        return candidate if ok else None
-
-    for base in (qdot, task):
-        best = attempt(base)
-        if best is not None:
-            return best, 1.0, -1
-    best, lo, hi = attempt(0.0 * task), 0.0, 1.0
-    if best is not None:
-        while hi - lo > BISECTION_TOLERANCE:
-            middle = 0.5 * (lo + hi)
-            candidate = attempt(middle * task)
-            if candidate is None:
-                hi = middle
-            else:
-                best, lo = candidate, middle
-        return best, lo, binding
-    scale = 1.0  # the null space cannot keep clear: the task motion alone, scaled
-    for rate, need in zip(A @ task, bound, strict=True):
-        if rate < need - RATE_TOLERANCE:
-            scale = min(scale, need / rate) if rate < 0.0 else 0.0
-    scale = max(scale, 0.0)
-    if _feasible(scale * task, A, bound, q, limits, dt):
-        return scale * task, scale, binding
-    return np.zeros_like(qdot), 0.0, binding
+#: (qdot, shortened): ``qdot`` within the joint acceleration limits of ``previous`` over dt,
+#: the null-space change shortened first, the task change (direction kept) only if it alone
+#: is too large, the whole change where the split would leave the velocity limits
+#: (compiled: src/robin_core/resolution.cpp).
+_limit_acceleration = core._limit_acceleration
 
 
 #: Writes into ``work`` (pairs, 10) the distance, the witness points on the first and second body

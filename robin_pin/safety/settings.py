@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robin_pin.checks import ACCELERATION, DISTANCE, DURATION, MARGIN, RELATIVE, SPEED, real
+from robin_pin.core import core
 from robin_pin.exceptions import ParameterError
 from robin_pin.safety_report import GroupClearance
 
@@ -17,9 +18,9 @@ from robin_pin.safety_report import GroupClearance
 #: its bounding sphere: one distance call), not solved; its distance is then a lower bound.
 FAR = 0.02
 #: Resolution of the largest share s of the task motion that the null space can make safe.
-BISECTION_TOLERANCE = 1.0 / 64.0
+BISECTION_TOLERANCE: float = core.BISECTION_TOLERANCE  # defined in src/robin_core
 #: Tolerance [m/s] on a damper inequality.
-RATE_TOLERANCE = 1e-9
+RATE_TOLERANCE: float = core.RATE_TOLERANCE
 
 
 #: d_s of each body group against the pipe, the inlets and the scene [m] by default.

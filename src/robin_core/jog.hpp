@@ -12,8 +12,8 @@ constexpr int OVERFLOW_STATUS = 3, POINT_ON_AXIS = 4, BAD_INPUT = 5, CLIPPED = 6
 // Rows of JogController._joints
 constexpr Eigen::Index LOWER = 0, UPPER = 1, VMAX = 2, VLIMIT = 3, MIDDLE = 4, HALF_RANGE2 = 5,
                        JUMP = 6, METRIC = 7;
-constexpr double LIMIT_TOLERANCE = 1e-9;  // [rad] jog.LIMIT_TOLERANCE
-constexpr double COMMAND_LIMIT = 1e6;     // jog.COMMAND_LIMIT
+constexpr double LIMIT_TOLERANCE = 1e-9;  // [rad] on a q given outside its limits
+constexpr double COMMAND_LIMIT = 1e6;     // largest task command given to the solver
 
 // What stays the same from step to step: the task stack (coordinate k is kind kinds[k] of
 // frame slots[k] on a pipe of radius radii[k]), the points (frames first_point... of the
