@@ -104,8 +104,8 @@ DevelopedViewStack developed_view_stack(const Stack3& jacobians, MatrixIn origin
       throw std::out_of_range("developed_view_stack: kind out of range");
   }
   DevelopedViewStack out{0, Vector::Zero(dim), Matrix::Zero(dim, n)};
-  Vector values = Vector::Zero(5);
-  Matrix rows = Matrix::Zero(5, 6);
+  Eigen::Matrix<double, 5, 1> values = Eigen::Matrix<double, 5, 1>::Zero();
+  Eigen::Matrix<double, 5, 6, Eigen::RowMajor> rows = decltype(rows)::Zero();
   // the frame in values and rows, and whether they hold its alpha and its tilt
   Index done = -1;
   double done_radius = 0.0;

@@ -19,8 +19,11 @@ namespace {
 using Eigen::Index;
 const double INF = std::numeric_limits<double>::infinity();
 
-void in_range(int64_t index, Index size, const char* message) {
-  if (index < 0 || index >= size) throw std::out_of_range(message);
+[[noreturn, gnu::cold]] void out_of_range(const char* message) {
+  throw std::out_of_range(message);
+}
+inline void in_range(int64_t index, Index size, const char* message) {
+  if (index < 0 || index >= size) out_of_range(message);
 }
 // numba raises ZeroDivisionError on a float division by zero
 [[noreturn]] void zero_division() {
@@ -94,17 +97,15 @@ Matrix null_projector(MatrixIn jac, BoolIn free) {
   require(free.size() == n, "_null_projector: free (n,) for jac (m, n)");
   const Matrix inverse = std::get<0>(damped_inverse(jac, free, Vector::Ones(n), 0.0, 0.0));
   Matrix out = Matrix::Zero(n, n);
-  Matrix jf = Matrix::Zero(m, n);
-  for (Index col = 0; col < n; ++col) {
-    if (!free[col]) continue;
-    out(col, col) = 1.0;
-    jf.col(col) = jac.col(col);
-  }
-  Matrix weights(m, n);  // inverse @ jf (m, n), as BLAS dgemm: in order, fused
-  for (Index r = 0; r < m; ++r) {
-    for (Index c = 0; c < n; ++c) {
+  // inverse @ J_f (m, n) as BLAS dgemm (in order, fused), on the free columns only (the
+  // others are not read)
+  Matrix weights(m, n);
+  for (Index c = 0; c < n; ++c) {
+    if (!free[c]) continue;
+    out(c, c) = 1.0;
+    for (Index r = 0; r < m; ++r) {
       double total = 0.0;
-      for (Index k = 0; k < m; ++k) total = std::fma(inverse(r, k), jf(k, c), total);
+      for (Index k = 0; k < m; ++k) total = std::fma(inverse(r, k), jac(k, c), total);
       weights(r, c) = total;
     }
   }
@@ -113,7 +114,7 @@ Matrix null_projector(MatrixIn jac, BoolIn free) {
     for (Index b = 0; b < n; ++b) {
       if (!free[b]) continue;
       double total = 0.0;
-      for (Index r = 0; r < m; ++r) total += jf(r, a) * weights(r, b);
+      for (Index r = 0; r < m; ++r) total += jac(r, a) * weights(r, b);
       out(a, b) -= total;
     }
   }

@@ -30,35 +30,37 @@ void check_columns(IntIn columns, Index n) {
 inline bool lt_floats(double a, double b) { return std::isnan(b) || a < b; }
 
 // np.argsort(a) (kind "quicksort") as numba implements it: insertion sort below 15
-// entries, median-of-three quicksort above (so ties come out in numba's order).
-std::vector<Index> argsort(const Vector& a) {
-  const Index size = a.size();
-  std::vector<Index> r(size);
+// entries, median-of-three quicksort above (so ties come out in numba's order); here of
+// the diagonal of the square `a`, into r.
+void argsort_diagonal(const Matrix& a, IntVector& r) {
+  const Index size = a.rows();
+  r.resize(size);
   for (Index i = 0; i < size; ++i) r[i] = i;
-  if (size < 2) return r;
+  if (size < 2) return;
   auto insertion_sort = [&](Index low, Index high) {
     for (Index i = low + 1; i <= high; ++i) {
       const Index k = r[i];
-      const double v = a[k];
+      const double v = a(k, k);
       Index j = i;
-      while (j > low && lt_floats(v, a[r[j - 1]])) {
+      while (j > low && lt_floats(v, a(r[j - 1], r[j - 1]))) {
         r[j] = r[j - 1];
         --j;
       }
       r[j] = k;
     }
   };
+  if (size < 15) return insertion_sort(0, size - 1);  // no stack needed
   auto partition = [&](Index low, Index high) {
     const Index mid = (low + high) >> 1;
-    if (lt_floats(a[r[mid]], a[r[low]])) std::swap(r[low], r[mid]);
-    if (lt_floats(a[r[high]], a[r[mid]])) std::swap(r[high], r[mid]);
-    if (lt_floats(a[r[mid]], a[r[low]])) std::swap(r[low], r[mid]);
-    const double pivot = a[r[mid]];
+    if (lt_floats(a(r[mid], r[mid]), a(r[low], r[low]))) std::swap(r[low], r[mid]);
+    if (lt_floats(a(r[high], r[high]), a(r[mid], r[mid]))) std::swap(r[high], r[mid]);
+    if (lt_floats(a(r[mid], r[mid]), a(r[low], r[low]))) std::swap(r[low], r[mid]);
+    const double pivot = a(r[mid], r[mid]);
     std::swap(r[high], r[mid]);
     Index i = low, j = high - 1;
     while (true) {
-      while (i < high && lt_floats(a[r[i]], pivot)) ++i;
-      while (j >= low && lt_floats(pivot, a[r[j]])) --j;
+      while (i < high && lt_floats(a(r[i], r[i]), pivot)) ++i;
+      while (j >= low && lt_floats(pivot, a(r[j], r[j]))) --j;
       if (i >= j) break;
       std::swap(r[i], r[j]);
       ++i;
@@ -83,23 +85,21 @@ std::vector<Index> argsort(const Vector& a) {
     }
     insertion_sort(low, high);
   }
-  return r;
 }
 
-}  // namespace
-
-std::tuple<Vector, Matrix> symmetric_eigen(MatrixIn matrix) {
-  const Index m = matrix.rows();
-  require(matrix.cols() == m, "symmetric_eigen: the matrix must be square");
-  Matrix d = matrix;
-  Matrix v = Matrix::Identity(m, m);
+// Cyclic Jacobi rotations of the symmetric d (m, m) in place: d becomes diagonal (the
+// eigenvalues), v (m, m) the product of the rotations (the eigenvectors, columns), and
+// order the eigenvalues' indices ascending.
+void jacobi(Matrix& d, Matrix& v, IntVector& order) {
+  const Index m = d.rows();
+  v.setIdentity(m, m);
   for (int sweep = 0; sweep < 60; ++sweep) {
     bool rotated = false;
     for (Index p = 0; p + 1 < m; ++p) {
       for (Index r = p + 1; r < m; ++r) {
         const double apr = d(p, r);
         // negligible against both diagonal entries: zero (relative accuracy kept)
-        if (std::abs(apr) <= 1e-18 * std::sqrt(std::abs(d(p, p) * d(r, r))) || apr == 0.0) {
+        if (apr == 0.0 || std::abs(apr) <= 1e-18 * std::sqrt(std::abs(d(p, p) * d(r, r)))) {
           d(p, r) = d(r, p) = 0.0;
           continue;
         }
@@ -128,13 +128,28 @@ std::tuple<Vector, Matrix> symmetric_eigen(MatrixIn matrix) {
     }
     if (!rotated) break;
   }
-  Vector values(m);
-  for (Index k = 0; k < m; ++k) values[k] = d(k, k);
-  const std::vector<Index> order = argsort(values);
+  argsort_diagonal(d, order);
+}
+
+// jac[:, col] . weights in order (column_dot unchecked)
+inline double dot_column(const MatrixIn& jac, Index col, const VectorIn& weights) {
+  double total = 0.0;
+  for (Index a = 0; a < weights.size(); ++a) total += jac(a, col) * weights[a];
+  return total;
+}
+
+}  // namespace
+
+std::tuple<Vector, Matrix> symmetric_eigen(MatrixIn matrix) {
+  const Index m = matrix.rows();
+  require(matrix.cols() == m, "symmetric_eigen: the matrix must be square");
+  Matrix d = matrix, v;
+  IntVector order;
+  jacobi(d, v, order);
   Vector sorted(m);
   Matrix vectors(m, m);
   for (Index k = 0; k < m; ++k) {
-    sorted[k] = values[order[k]];
+    sorted[k] = d(order[k], order[k]);
     vectors.col(k) = v.col(order[k]);
   }
   return {sorted, vectors};
@@ -163,22 +178,31 @@ std::tuple<Matrix, double, double> damped_inverse(MatrixIn jac, IntIn columns, V
                                                   double threshold, double max_damping) {
   const Index m = jac.rows();
   require(m > 0, "damped_inverse: jac has no rows");
-  auto [values, vectors] = symmetric_eigen(gram(jac, columns, metric, 0.0));
-  const double sigma_min = std::sqrt(py_max(values[0], 0.0));
+  Matrix d = gram(jac, columns, metric, 0.0), v;  // d: the eigenvalues, v: the vectors
+  IntVector order;
+  jacobi(d, v, order);
+  const double sigma_min = std::sqrt(py_max(d(order[0], order[0]), 0.0));
   double damping = 0.0;
   if (sigma_min < threshold) {
     const double ratio = sigma_min / threshold;
     damping = max_damping * std::sqrt(1.0 - ratio * ratio);
   }
-  Vector& shifted = values;  // + lambda^2, in place
-  for (Index k = 0; k < m; ++k) {
-    shifted[k] += damping * damping;
-    if (shifted[k] <= 0.0) shifted[k] = std::numeric_limits<double>::infinity();
+  for (Index k = 0; k < m; ++k) {  // + lambda^2, in place
+    double& shifted = d(k, k);
+    shifted += damping * damping;
+    if (shifted <= 0.0) shifted = std::numeric_limits<double>::infinity();
   }
-  Matrix inverse = Matrix::Zero(m, m);
-  for (Index a = 0; a < m; ++a)
-    for (Index b = 0; b < m; ++b)
-      for (Index k = 0; k < m; ++k) inverse(a, b) += vectors(a, k) * vectors(b, k) / shifted[k];
+  Matrix inverse(m, m);  // symmetric: each entry summed once
+  for (Index a = 0; a < m; ++a) {
+    for (Index b = a; b < m; ++b) {
+      double total = 0.0;
+      for (Index k = 0; k < m; ++k) {
+        const Index j = order[k];  // ascending
+        total += v(a, j) * v(b, j) / d(j, j);
+      }
+      inverse(a, b) = inverse(b, a) = total;
+    }
+  }
   return {inverse, sigma_min, damping};
 }
 
@@ -236,9 +260,7 @@ Vector times(MatrixIn matrix, VectorIn vector) {
 double column_dot(MatrixIn jac, Index col, VectorIn weights) {
   if (col < 0 || col >= jac.cols()) throw std::out_of_range("_column_dot: column out of range");
   require(jac.rows() >= weights.size(), "_column_dot: jac has fewer rows than weights");
-  double total = 0.0;
-  for (Index a = 0; a < weights.size(); ++a) total += jac(a, col) * weights[a];
-  return total;
+  return dot_column(jac, col, weights);
 }
 
 DampedSolution damped_solve(MatrixIn jac, BoolIn free, VectorIn fixed_qdot, VectorIn command,
@@ -260,7 +282,7 @@ DampedSolution damped_solve(MatrixIn jac, BoolIn free, VectorIn fixed_qdot, Vect
       damped_inverse(jac, IntIn(columns), metric, threshold, max_damping);
   Vector task = fixed_qdot;
   Vector weights = times(out.inverse, rhs);
-  for (Index col : columns) task[col] = metric[col] * column_dot(jac, col, weights);
+  for (Index col : columns) task[col] = metric[col] * dot_column(jac, col, weights);
   double scale = 1.0;
   for (Index col = 0; col < n; ++col)
     if (std::abs(task[col]) * scale > vmax[col]) scale = vmax[col] / std::abs(task[col]);
@@ -271,22 +293,23 @@ DampedSolution damped_solve(MatrixIn jac, BoolIn free, VectorIn fixed_qdot, Vect
     out.qdot = std::move(task);
     return out;
   }
-  Matrix plain = out.inverse;
+  Matrix weighted_plain;  // the plain inverse when the metric is not 1
   for (Index col : columns) {
     if (metric[col] != 1.0) {  // weighted: the null space needs the plain inverse
-      plain = unweighted(jac, IntIn(columns), out.damping);
-      if (plain.size() == 0)  // singular and undamped: drop that direction, as above
-        plain = std::get<0>(
+      weighted_plain = unweighted(jac, IntIn(columns), out.damping);
+      if (weighted_plain.size() == 0)  // singular and undamped: drop that direction, as above
+        weighted_plain = std::get<0>(
             damped_inverse(jac, IntIn(columns), Vector::Ones(n), threshold, max_damping));
       break;
     }
   }
+  const Matrix& plain = weighted_plain.size() ? weighted_plain : out.inverse;
   Vector moved = Vector::Zero(m);  // J_f g
   for (Index col : columns)
     for (Index a = 0; a < m; ++a) moved[a] += jac(a, col) * gradient[col];
   weights = times(plain, moved);
   Vector projected = Vector::Zero(n);  // (I - J^# J) g on the free joints
-  for (Index col : columns) projected[col] = gradient[col] - column_dot(jac, col, weights);
+  for (Index col : columns) projected[col] = gradient[col] - dot_column(jac, col, weights);
   double beta = 1.0;
   for (Index col : columns) {  // |task + beta null| <= vmax, |task| <= vmax already
     if (projected[col] > 0.0)
@@ -363,7 +386,7 @@ std::tuple<Vector, bool> correction(VectorIn q, VectorIn q_next, MatrixIn jac, B
   double largest = 0.0;
   for (Index col = 0; col < n; ++col) {
     if (free[col]) {
-      const double change = metric[col] * column_dot(jac, col, weights);
+      const double change = metric[col] * dot_column(jac, col, weights);
       corrected[col] += change;
       largest = py_max(largest, std::abs(change));
     }
