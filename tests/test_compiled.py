@@ -375,3 +375,27 @@ def test_the_one_call_step_equals_the_general_path_in_3d(kind):
         q = a.q
     if kind == "h_down":  # the layer did work on this run
         assert slowed > 0 and accelerated > 0
+
+
+def test_switching_between_the_paths_mid_run_keeps_the_steps(full_robot, rng):
+    """A guard set and removed every few steps moves the controller between the one-call
+    step and the general path: its steps equal a twin's that stays on the general path,
+    through a reset and a tracking segment too."""
+    q0 = random_configuration(full_robot, rng, 0.3)
+    inlets = obstacles_near(JogController(full_robot, RADIUS), q0)
+    switching = JogController(full_robot, RADIUS, inlets, **OPTIONS)
+    general = JogController(full_robot, RADIUS, inlets, guard=Free(), **OPTIONS)
+    q = q0
+    for k in range(60):
+        switching.guard = Free() if (k // 4) % 2 else None
+        if k == 30:
+            switching.reset()
+            general.reset()
+        xdot = np.zeros(5)
+        xdot[k % 4] = rng.normal(0.0, 0.03)
+        target = None if k < 50 else general.task_coordinates(q) + 1e-4
+        a = switching.step(q, xdot, 0.01, target=target)
+        b = general.step(q, xdot, 0.01, target=target)
+        for name in FIELDS:
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-12)
+        q = a.q
