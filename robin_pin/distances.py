@@ -42,28 +42,7 @@ SEARCH_ITERATIONS = 20
 solid_value = core.solid_value
 
 
-#: Writes into ``out`` (3,) the unit gradient of :func:`solid_value` at (x, y, z). (compiled:
-#: src/robin_core)
-solid_normal = core.solid_normal
-
-
-#: The parameters (s, t) in [0, 1] of the closest points a + s (b - a) and c + t (d - c) of two
-#: segments (closed form, degenerate segments included). (compiled: src/robin_core)
-segment_parameters = core.segment_parameters
-
-
 #: Signed distance [m] of the capsule a-b (3,), ``radius`` to the solid ``row``; writes the witness
 #: point on the segment and the unit normal into ``witness`` and ``normal``. (compiled:
 #: src/robin_core)
 capsule_solid = core.capsule_solid
-
-
-#: Signed distance [m] of two capsules; writes the witness points on both segments and the unit
-#: normal from the second to the first into ``w1``, ``w2`` and ``normal``. (compiled:
-#: src/robin_core)
-capsule_capsule = core.capsule_capsule
-
-
-#: Adds ``sign`` n . v(point) per joint to ``out`` (nv,): v = v_j + omega_j x point for the columns
-#: of ``joint_jacobians`` (6, nv) (``data.J``) that ``support`` marks. (compiled: src/robin_core)
-point_rate_row = core.point_rate_row

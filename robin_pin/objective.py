@@ -224,13 +224,3 @@ _NO_JACOBIAN = np.zeros((0, 3, 0))
 #: d^2)^2 / (r_m^2 - r^2); for an obstacle of envelope "exact" (its table row's last entry 1) d^2
 #: is s^2, the squared distance from the branch axis. (compiled: src/robin_core)
 objective_kernel = core.objective_kernel
-
-
-#: s^2 = dz^2 + R^2 S(u), u = dl / R (dl wrapped), S = sin^2 u where cos u >= 0 and 1 behind the
-#: branch, and grad(s^2) / 2 in (l, z). (compiled: src/robin_core)
-_inlet_distance2 = core._inlet_distance2
-
-
-#: k in [0, 1] minimising s^2 on the link (al, az) + k (sl, sz): s^2 is not convex along a link, so
-#: bracket on 33 samples and refine with safeguarded Newton steps. (compiled: src/robin_core)
-_inlet_segment_minimum = core._inlet_segment_minimum

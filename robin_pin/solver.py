@@ -20,11 +20,6 @@ NO_GRADIENT = np.zeros(0)
 symmetric_eigen = core.symmetric_eigen
 
 
-#: J M J^T + lambda^2 I (m, m) over the joints ``columns``, M = diag(``metric``). (compiled:
-#: src/robin_core)
-_gram = core._gram
-
-
 #: (J M J^T + lambda^2 I)^-1 (m, m) over the joints ``columns``, with M = diag(``metric``), its
 #: sigma_min and lambda = max_damping sqrt(1 - (sigma_min / threshold)^2) below the threshold (else
 #: 0); an exactly singular direction with no damping is dropped. (compiled: src/robin_core)
@@ -48,15 +43,6 @@ damped_solve = core.damped_solve
 #: matrix is symmetric positive definite unless J is singular and lambda is 0: then (0, 0), and the
 #: caller falls back to the eigendecomposition). (compiled: src/robin_core)
 _unweighted = core._unweighted
-
-
-#: matrix (m, m) @ vector (m,) in a loop (BLAS costs more than it saves at m = 4). (compiled:
-#: src/robin_core)
-_times = core._times
-
-
-#: jac[:, col] . weights. (compiled: src/robin_core)
-_column_dot = core._column_dot
 
 
 #: :func:`damped_solve` within the position limits: a joint that would cross ``lower`` or ``upper``

@@ -7,11 +7,6 @@ from __future__ import annotations
 
 from robin_pin.core import core
 
-#: max |qdot - previous| / (acceleration dt), 0 for an unknown ``previous`` ((0,)). (compiled:
-#: src/robin_core)
-_excess = core._excess
-
-
 #: The null-space projector N = F - J_f^T (J_f J_f^T)^+ J_f (n, n) of the task Jacobian ``jac`` (m,
 #: n) over the ``free`` joints (F = diag(free), J_f = J F): J N = 0, and N v is the least change in
 #: the null space (unweighted, like the objective's null-space term: the joint weights shape the

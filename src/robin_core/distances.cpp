@@ -272,19 +272,6 @@ void bind_distances(nb::module_& m) {
       nb::arg("row"), nb::arg("x"), nb::arg("y"), nb::arg("z"),
       "Signed distance [m] of the point (x, y, z) to the solid ``row``.");
   m.def(
-      "solid_normal",
-      [](const VectorIn& row, double x, double y, double z, VectorOut out) {
-        three_out(out, "out");
-        solid_normal(solid_row(row), x, y, z, out.data());
-      },
-      nb::arg("row"), nb::arg("x"), nb::arg("y"), nb::arg("z"), nb::arg("out"),
-      "Writes into ``out`` (3,) the unit gradient of solid_value at (x, y, z).");
-  m.def("segment_parameters", &segment_parameters, nb::arg("ax"), nb::arg("ay"), nb::arg("az"),
-        nb::arg("bx"), nb::arg("by"), nb::arg("bz"), nb::arg("cx"), nb::arg("cy"), nb::arg("cz"),
-        nb::arg("dx"), nb::arg("dy"), nb::arg("dz"),
-        "The parameters (s, t) in [0, 1] of the closest points a + s (b - a) and c + t (d - c) "
-        "of two segments.");
-  m.def(
       "capsule_solid",
       [](const VectorIn& row, const VectorIn& a, const VectorIn& b, double radius,
          VectorOut witness, VectorOut normal) {
@@ -296,32 +283,4 @@ void bind_distances(nb::module_& m) {
       nb::arg("normal"),
       "Signed distance [m] of the capsule a-b, ``radius`` to the solid ``row``; writes the "
       "witness point and the unit normal.");
-  m.def(
-      "capsule_capsule",
-      [](const VectorIn& a1, const VectorIn& b1, double r1, const VectorIn& a2,
-         const VectorIn& b2, double r2, VectorOut w1, VectorOut w2, VectorOut normal) {
-        three(a1, "a1"), three(b1, "b1"), three(a2, "a2"), three(b2, "b2");
-        three_out(w1, "w1"), three_out(w2, "w2"), three_out(normal, "normal");
-        return capsule_capsule(a1.data(), b1.data(), r1, a2.data(), b2.data(), r2, w1.data(),
-                               w2.data(), normal.data());
-      },
-      nb::arg("a1"), nb::arg("b1"), nb::arg("r1"), nb::arg("a2"), nb::arg("b2"), nb::arg("r2"),
-      nb::arg("w1"), nb::arg("w2"), nb::arg("normal"),
-      "Signed distance [m] of two capsules; writes the witness points and the unit normal "
-      "from the second to the first.");
-  m.def(
-      "point_rate_row",
-      [](const StridedMatrixIn& joint_jacobians, const BoolIn& support, const VectorIn& point,
-         const VectorIn& n, VectorOut out, double sign) {
-        require(joint_jacobians.rows() >= 6 && joint_jacobians.cols() >= out.size() &&
-                 support.size() >= out.size(),
-             "point_rate_row: joint_jacobians (6, nv) and support (nv,) for out (nv,)");
-        three(point, "point"), three(n, "n");
-        point_rate_row(joint_jacobians, support.data(), point.data(), n.data(), out.data(),
-                       out.size(), sign);
-      },
-      nb::arg("joint_jacobians"), nb::arg("support"), nb::arg("point"), nb::arg("n"),
-      nb::arg("out"), nb::arg("sign"),
-      "Adds ``sign`` n . v(point) per joint to ``out`` (nv,) for the columns of "
-      "``joint_jacobians`` (6, nv) that ``support`` marks.");
 }

@@ -204,8 +204,4 @@ void bind_objective(nb::module_& m) {
       arg("origins"), arg("jac"), arg("radius"), arg("h_star"), arg("k2"), arg("obstacles"),
       arg("weight"), arg("report_form"), arg("link_scale"),
       "(points, rho_min, w1, w2, w3, d2, gradient, w4, link_heights) of w (eq. 23-30).");
-  m.def("_inlet_distance2", &inlet_distance2, arg("dl"), arg("dz"), arg("radius"), arg("period"),
-        "(s^2, gl, gz): the squared distance from a branch axis and half its gradient.");
-  m.def("_inlet_segment_minimum", &inlet_segment_minimum, arg("al"), arg("az"), arg("sl"),
-        arg("sz"), arg("radius"), arg("period"), "k in [0, 1] minimising s^2 on a link.");
 }

@@ -353,8 +353,6 @@ std::tuple<int64_t, int64_t, bool> check_dampers(
 void bind_safety(nb::module_& m) {
   using namespace robin;
   using nb::arg;
-  m.def("_excess", &excess, arg("qdot"), arg("previous"), arg("acceleration"), arg("dt"),
-        "max |qdot - previous| / (acceleration dt), 0 for an unknown ``previous`` ((0,)).");
   m.def("_null_projector", &null_projector, arg("jac"), arg("free"),
         "The null-space projector N = F - J_f^T (J_f J_f^T)^+ J_f (n, n) of ``jac`` (m, n) "
         "over the ``free`` joints.");

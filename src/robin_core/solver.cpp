@@ -131,7 +131,7 @@ void jacobi(Matrix& d, Matrix& v, IntVector& order) {
   argsort_diagonal(d, order);
 }
 
-// jac[:, col] . weights in order (column_dot unchecked)
+// jac[:, col] . weights, summed in order (the caller keeps col and the sizes in range)
 inline double dot_column(const MatrixIn& jac, Index col, const VectorIn& weights) {
   double total = 0.0;
   for (Index a = 0; a < weights.size(); ++a) total += jac(a, col) * weights[a];
@@ -255,12 +255,6 @@ Vector times(MatrixIn matrix, VectorIn vector) {
   for (Index a = 0; a < m; ++a)
     for (Index b = 0; b < m; ++b) out[a] += matrix(a, b) * vector[b];
   return out;
-}
-
-double column_dot(MatrixIn jac, Index col, VectorIn weights) {
-  if (col < 0 || col >= jac.cols()) throw std::out_of_range("_column_dot: column out of range");
-  require(jac.rows() >= weights.size(), "_column_dot: jac has fewer rows than weights");
-  return dot_column(jac, col, weights);
 }
 
 DampedSolution damped_solve(MatrixIn jac, BoolIn free, VectorIn fixed_qdot, VectorIn command,
@@ -407,8 +401,6 @@ void bind_solver(nb::module_& m) {
   using nb::arg;
   m.def("symmetric_eigen", &symmetric_eigen, arg("matrix"),
         "Eigenvalues (m,) ascending and orthonormal eigenvectors (m, m) by Jacobi rotations.");
-  m.def("_gram", &gram, arg("jac"), arg("columns"), arg("metric"), arg("damping"),
-        "J M J^T + lambda^2 I (m, m) over the joints `columns`.");
   m.def(
       "damped_inverse",
       [](MatrixIn jac, IntIn columns, VectorIn metric, double threshold, double max_damping) {
@@ -430,9 +422,6 @@ void bind_solver(nb::module_& m) {
       "qdot (n,), inverse (m, m), sigma_min, lambda, s, beta (report eq. 11).");
   m.def("_unweighted", &unweighted, arg("jac"), arg("columns"), arg("damping"),
         "(J J^T + lambda^2 I)^-1 (m, m) by Cholesky, or (0, 0) when singular.");
-  m.def("_times", &times, arg("matrix"), arg("vector"), "matrix (m, m) @ vector (m,).");
-  m.def("_column_dot", &column_dot, arg("jac"), arg("col"), arg("weights"),
-        "jac[:, col] . weights.");
   m.def(
       "solve",
       [](VectorIn q, MatrixIn jac, VectorIn command, VectorIn gradient, BoolIn locked,

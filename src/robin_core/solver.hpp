@@ -33,9 +33,6 @@ Matrix unweighted(MatrixIn jac, IntIn columns, double damping);
 // matrix (m, m) @ vector (m,) in a loop.
 Vector times(MatrixIn matrix, VectorIn vector);
 
-// jac[:, col] . weights.
-double column_dot(MatrixIn jac, Eigen::Index col, VectorIn weights);
-
 // What damped_solve returns: qdot (n,), (J M J^T + lambda^2 I)^-1 (m, m), sigma_min,
 // lambda, the task scale s and the null-space share beta.
 struct DampedSolution {
