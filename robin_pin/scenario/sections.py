@@ -36,6 +36,7 @@ from robin_pin.scenario.schema import (
     SHAPES,
 )
 from robin_pin.scenario.values import (
+    array_of_tables,
     as_table,
     located,
     no_unknown,
@@ -131,14 +132,8 @@ def _envelope(source: str, key: str, table: dict[str, Any]) -> str:
 
 def parse_obstacles(source: str, raw: Any) -> tuple[Inlet, ...]:
     """``[[obstacles]]`` tables: the developed-view inlets."""
-    if not isinstance(raw, list):
-        raise ScenarioError(f"{source}: obstacles must be an array of tables ([[obstacles]])")
-    if len(raw) > MAX_OBSTACLES:
-        raise ScenarioError(f"{source}: {len(raw)} obstacles; at most {MAX_OBSTACLES}")
     out = []
-    for i, item in enumerate(raw):
-        key = f"obstacles[{i}]"
-        table = as_table(source, key, item)
+    for _, key, table in array_of_tables(source, "obstacles", raw, MAX_OBSTACLES, "obstacles"):
         no_unknown(source, key, table, OBSTACLE_KEYS)
         values = {
             k: typed(
@@ -164,15 +159,9 @@ def parse_obstacles(source: str, raw: Any) -> tuple[Inlet, ...]:
 def parse_scene(source: str, raw: Any) -> tuple[Box | Cylinder, ...]:
     """``[[scene]]`` tables: boxes and cylinders in frame 0, named ``<type>_<index>`` by
     default; names are unique and not those of the pipe and the inlets."""
-    if not isinstance(raw, list):
-        raise ScenarioError(f"{source}: scene must be an array of tables ([[scene]])")
-    if len(raw) > MAX_SCENE:
-        raise ScenarioError(f"{source}: {len(raw)} scene obstacles; at most {MAX_SCENE}")
     out: list[Box | Cylinder] = []
     names: dict[str, int] = {}
-    for i, item in enumerate(raw):
-        key = f"scene[{i}]"
-        table = as_table(source, key, item)
+    for i, key, table in array_of_tables(source, "scene", raw, MAX_SCENE, "scene obstacles"):
         kind = typed(source, f"{key}.type", required_key(source, key, table, "type"), str)
         if kind not in SCENE_KEYS:
             raise ScenarioError(
@@ -214,14 +203,9 @@ def parse_scene(source: str, raw: Any) -> tuple[Box | Cylinder, ...]:
 
 def parse_script(source: str, raw: Any, dim: int, extra: int = 0) -> tuple[Segment, ...]:
     """``[[script]]`` tables: commands of ``dim`` entries (or ``dim + extra``)."""
-    if not isinstance(raw, list) or not raw:
-        raise ScenarioError(f"{source}: script must be a non-empty array of tables ([[script]])")
-    if len(raw) > MAX_SEGMENTS:
-        raise ScenarioError(f"{source}: {len(raw)} script segments; at most {MAX_SEGMENTS}")
     out = []
-    for i, item in enumerate(raw):
-        key = f"script[{i}]"
-        table = as_table(source, key, item)
+    segments = array_of_tables(source, "script", raw, MAX_SEGMENTS, "script segments", True)
+    for _, key, table in segments:
         no_unknown(source, key, table, ("duration", "xdot"))
         duration = typed(
             source, f"{key}.duration", required_key(source, key, table, "duration"), float, None,

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import reprlib
+from collections.abc import Iterator
 from typing import Any
 
 from robin_pin.checks import Range
@@ -83,6 +84,22 @@ def as_table(source: str, key: str, value: Any) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise ScenarioError(f"{located(source, key)} must be a table, got {show(value)}")
     return value
+
+
+def array_of_tables(
+    source: str, name: str, raw: Any, limit: int, counted: str, non_empty: bool = False
+) -> Iterator[tuple[int, str, dict[str, Any]]]:
+    """(index, key, table) of each table of the ``[[name]]`` array ``raw``, checked one by
+    one as they are taken: at most ``limit`` of them (``counted``: what the count is of, in
+    the message), at least one when ``non_empty``."""
+    if not isinstance(raw, list) or (non_empty and not raw):
+        what = "a non-empty array" if non_empty else "an array"
+        raise ScenarioError(f"{source}: {name} must be {what} of tables ([[{name}]])")
+    if len(raw) > limit:
+        raise ScenarioError(f"{source}: {len(raw)} {counted}; at most {limit}")
+    for i, item in enumerate(raw):
+        key = f"{name}[{i}]"
+        yield i, key, as_table(source, key, item)
 
 
 def no_unknown(source: str, key: str, table: dict, allowed) -> None:
