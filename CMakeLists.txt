@@ -51,7 +51,9 @@ file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/parts.inc" "${_robin_part_list}")
 nanobind_add_module(_core NOMINSIZE src/robin_core/module.cpp ${_robin_part_sources})
 target_include_directories(_core PRIVATE "${CMAKE_CURRENT_BINARY_DIR}" src/robin_core)
 target_link_libraries(_core PRIVATE pinocchio::pinocchio)
-target_compile_options(_core PRIVATE -O2 -Wall)
+# -fno-optimize-strlen: keeps g++ from folding malloc + memset (Eigen's Zero) into calloc,
+# which skips glibc's thread cache (a slower allocation on every zeroed temporary)
+target_compile_options(_core PRIVATE -O2 -Wall -fno-optimize-strlen)
 # the sources' fingerprint, for a test that the installed core is the checkout's build: the
 # SHA-256 of the sorted sources' SHA-256 hex digests, one per line
 file(GLOB _robin_files "${CMAKE_CURRENT_SOURCE_DIR}/src/robin_core/*.[ch]pp")

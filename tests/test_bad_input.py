@@ -687,20 +687,28 @@ def test_a_non_finite_step_is_refused_and_changes_no_state(full_robot, monkeypat
 
 def test_a_non_finite_compiled_step_is_refused_and_changes_no_state(full_robot, monkeypatch):
     """The one-call compiled step reports a non-finite result (status 7, after undoing
-    what it wrote): the step raises and the controller keeps its state."""
+    what it wrote, its output arrays untouched): the step is run again by the general path,
+    which raises, and the controller keeps its state."""
     ctrl = robin_pin.JogController(full_robot, R)
     q = ctrl.step(full_robot.q0, np.array([0.02, 0, 0, 0, 0]), 0.01).q
     saved = ctrl._save()
+    real_step = ctrl._step
+    calls = []
 
     class Poisoned:
         def step(self, *args):
-            out_q, out_qdot = args[10:12]  # what the core writes for a non-finite result
-            out_q[:], out_qdot[:] = math.nan, math.nan
+            calls.append(args)
             return (7, *[0.0] * 14)
 
+    def poisoned(*args):  # the general path finds the same non-finite result
+        step = real_step(*args)
+        return step._replace(qdot=step.qdot * math.nan)
+
     monkeypatch.setattr(ctrl, "_core", Poisoned())
+    monkeypatch.setattr(ctrl, "_step", poisoned)
     with pytest.raises(robin_pin.ConfigurationError, match="non-finite joint command"):
         ctrl.step(q, np.array([0.02, 0, 0, 0, 0]), 0.01)
+    assert len(calls) == 1
     np.testing.assert_array_equal(ctrl._last_q, saved.last_q)
     for kept, before in zip(ctrl._kept, saved.kept, strict=True):
         np.testing.assert_array_equal(kept, before)

@@ -35,8 +35,6 @@ from robin_pin.jog.settings import (
     _FLOAT,
     _LOWER,
     _METRIC,
-    _NON_FINITE,
-    _NONE,
     _SETTINGS,
     _UPPER,
     _VLIMIT,
@@ -345,6 +343,10 @@ class JogController(GeneralPath):
         )
         if self._safety is not None:
             compiled.set_safety(*self._safety.core_arguments())
+        # the arrays it writes each step's result into: q_next, qdot, x, error, limited
+        n, m = self.model.nv, self.dim
+        self._outputs = (np.empty(n), np.empty(n), np.empty(m), np.empty(m), np.empty(n, bool))
+        compiled.set_outputs(*self._outputs)
         return compiled
 
     @property
@@ -572,52 +574,52 @@ class JogController(GeneralPath):
         """The step in one compiled call (``_core``), or None when it needs the general
         path (a failure that path raises, a q to clip): that path then runs the same step,
         the same arithmetic (to rounding where the 3D layer resolves a damper)."""
-        tracking = target is not None
-        if tracking:
+        if target is not None:
             target = check_vector(self.command(target, "target"), self.dim, "target")
-        gains = self._gains
-        if gains is None:  # a setting changed since the last step
+        settings = self._gains  # the step's gains and corrector switch
+        if settings is None:  # a setting changed since the last step
             optimize = self.optimize
-            gains = self._gains = core.PlanGains(
+            gains = core.PlanGains(
                 self.feedback_gain,
                 self.null_space_gain if optimize and self.points else 0.0,
                 self.joint_limit_gain if optimize else 0.0,
                 self.damping_threshold,
                 self.max_damping,
             )
+            settings = self._gains = (gains, self.corrector)
+        gains, corrector = settings
         last_q, last_qdot = self._last_q, self._last_qdot
-        n, m = self._q_shape[0], self.dim
-        q_next, qdot, x, error = np.empty(n), np.empty(n), np.empty(m), np.empty(m)
-        limited = np.empty(n, dtype=bool)
+        out_q, out_qdot, out_x, out_error, limited = self._outputs
+        own = last_q is out_q  # the core's last step: it reads its output arrays
         status, sigma_min, damping, velocity_scale, beta, any_limited, *safe = self._core.step(
-            q, xdot, dt, tracking, target if tracking else _NONE, self._reference is not None,
-            _NONE if last_q is None else last_q, _NONE if last_qdot is None else last_qdot,
-            gains, self.corrector, q_next, qdot, x, error, limited,
+            q, xdot, dt, target, self._reference is not None, own, None if own else last_q,
+            None if own else last_qdot, gains, corrector,
         )  # fmt: skip
         if status:
-            if status == _NON_FINITE:
-                _non_finite(q_next, qdot)
             return None  # the general path raises the error (or clips q)
-        self._reference, self._previous = self._kept[:2]
-        self._last_q, self._last_qdot = q_next.copy(), qdot.copy()
+        self._reference, self._previous, _ = self._kept
+        self._last_q, self._last_qdot = out_q, out_qdot  # until the next step writes them
+        q_next, qdot, x, error = out_q.copy(), out_qdot.copy(), out_x.copy(), out_error.copy()
         safety = None
         if self._safety is not None:
-            singular = self._tilt is not None and bool(abs(x[self._tilt]) > TILT_SINGULAR)
+            tilt = self._tilt
+            singular = tilt is not None and abs(out_x.item(tilt)) > TILT_SINGULAR
             scale, binding, closest, nearest, *clearance, accelerated = safe
+            binding = binding if scale < 1.0 else -1
             safety = self._safety.report_of(
-                scale, binding if scale < 1.0 else -1, closest, nearest,
-                GroupClearance(*clearance), accelerated, singular,
+                scale, binding, closest, nearest, GroupClearance._make(clearance), accelerated,
+                singular,
             )  # fmt: skip
-            if safety.reason.startswith(self._on_surface):  # the probe face on the surface
-                safety = safety._replace(task_limited=self._heights)
+            if binding >= 0 and safety.reason.startswith(self._on_surface):  # the probe face
+                safety = safety._replace(task_limited=self._heights)  # on the surface
         degenerate = bool(self._degenerable) and any(t.degenerate for t in self._degenerable)
         limited_joints = (
             tuple(self.joint_names[i] for i in np.flatnonzero(limited)) if any_limited else ()
         )
-        return JogStep(
+        return JogStep._make((
             q_next, qdot, x, error, sigma_min, damping, velocity_scale, beta, limited_joints,
             degenerate, None, safety,
-        )  # fmt: skip
+        ))  # fmt: skip
 
     def _save(self) -> _Saved:
         """What a step changes, to undo a step that raised (:meth:`_restore`)."""
@@ -625,8 +627,10 @@ class JogController(GeneralPath):
             tuple(a.copy() for a in self._kept),
             self._reference,
             self._previous,
-            self._last_q,
-            self._last_qdot,
+            # copies: after a compiled step they are its output arrays, which the next one
+            # overwrites
+            None if self._last_q is None else self._last_q.copy(),
+            None if self._last_qdot is None else self._last_qdot.copy(),
             self._last_x,
             self._jogged,
             None if self._safety is None else self._safety.save(),

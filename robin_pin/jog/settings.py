@@ -121,8 +121,9 @@ def _kernel_vector(values: object, size: int, name: str) -> np.ndarray:
 #: Reference / previous / last-configuration argument of the compiled kernels: "none".
 _NONE = np.zeros(0)
 _FLOAT = np.dtype(np.float64)
-#: Status codes of the compiled step beyond those of the developed view (1, 2).
-_OVERFLOW, _POINT_ON_AXIS, _BAD_INPUT, _CLIPPED, _NON_FINITE = 3, 4, 5, 6, 7
+#: Status codes of the compiled step beyond those of the developed view (1, 2); its 7 (a
+#: result not finite) sends the step to the general path, which raises the error.
+_OVERFLOW, _POINT_ON_AXIS, _BAD_INPUT, _CLIPPED = 3, 4, 5, 6
 #: Rows of JogController._joints: position limits, velocity limits with and without the
 #: headroom, middle and squared half range of each joint, largest jump of a continued run.
 #: last row: the inverse joint weights of the weighted least-norm inverse (``metric``).

@@ -172,12 +172,14 @@ class SafetyLayer:
         )  # fmt: skip
 
     def save(self) -> tuple[np.ndarray, ...]:
-        """A copy of what :meth:`constrain` carries from step to step (:meth:`restore`)."""
-        return self._pair_state.copy(), self._work.copy(), self._state.copy()
+        """A copy of what :meth:`constrain` carries from step to step (:meth:`restore`): the
+        pairs' allowances and slacks, the last q, group minima and bodies' motion (the work
+        array holds one step's distances, rewritten by the next)."""
+        return self._pair_state.copy(), self._state.copy()
 
     def restore(self, saved: tuple[np.ndarray, ...]) -> None:
         """Go back to the state :meth:`save` returned."""
-        for array, values in zip((self._pair_state, self._work, self._state), saved, strict=True):
+        for array, values in zip((self._pair_state, self._state), saved, strict=True):
             array[:] = values
 
     def _build_pairs(self) -> _Pairs:
@@ -317,10 +319,10 @@ class SafetyLayer:
         reason = ""
         if binding >= 0:
             reason = f"{self._pairs.names[binding]} {1000.0 * self._work[binding, 0]:.1f} mm"
-        return SafetyReport(
-            scale, scale == 0.0, reason, self._pairs.names[closest], nearest, clearance,
-            acceleration_limited=accelerated, heading_singular=singular,
-        )  # fmt: skip
+        return SafetyReport._make((
+            scale, scale == 0.0, reason, self._pairs.names[closest], nearest, clearance, (),
+            accelerated, singular,
+        ))  # fmt: skip
 
     def core_arguments(self) -> tuple:
         """What the compiled step (``JogCore.set_safety``) reads: the bodies' frames, the

@@ -65,4 +65,12 @@ inline double py_round(double x) {
   const bool fits = r >= -9223372036854775808.0 && r < 9223372036854775808.0;
   return double(fits ? int64_t(r) : std::numeric_limits<int64_t>::min());
 }
+// std::out_of_range(message) unless 0 <= index < size.
+[[noreturn, gnu::cold]] inline void out_of_range(const char* message) {
+  throw std::out_of_range(message);
+}
+inline void in_range(int64_t index, Eigen::Index size, const char* message) {
+  if (index < 0 || index >= size) out_of_range(message);
+}
+
 }  // namespace robin

@@ -144,12 +144,13 @@ DevelopedViewStack developed_view_stack(const Stack3& jacobians, MatrixIn origin
   return out;
 }
 
-Matrix lwa_jacobians(StridedMatrixIn joint_jacobians, BoolMatrixIn support, MatrixIn origins) {
+void lwa_jacobians(StridedMatrixIn joint_jacobians, BoolMatrixIn support, MatrixIn origins,
+                   Matrix& out) {
   const Index count = origins.rows(), n = joint_jacobians.cols();
   require(joint_jacobians.rows() == 6, "lwa_jacobians: joint_jacobians must be (6, nv)");
   require(origins.cols() == 3, "lwa_jacobians: origins must be (F, 3)");
   require(support.rows() == count && support.cols() == n, "lwa_jacobians: support must be (F, nv)");
-  Matrix out = Matrix::Zero(count * 6, n);
+  if (out.rows() != count * 6 || out.cols() != n) out.setZero(count * 6, n);
   for (Index i = 0; i < count; ++i) {
     const double x = origins(i, 0), y = origins(i, 1), z = origins(i, 2);
     for (Index col = 0; col < n; ++col) {
@@ -165,7 +166,6 @@ Matrix lwa_jacobians(StridedMatrixIn joint_jacobians, BoolMatrixIn support, Matr
       }
     }
   }
-  return out;
 }
 
 }  // namespace robin
@@ -206,7 +206,9 @@ void bind_developed_view(nb::module_& m) {
   m.def(
       "lwa_jacobians",
       [](StridedMatrixIn joint_jacobians, BoolMatrixIn support, MatrixIn origins) {
-        return as_array3(lwa_jacobians(joint_jacobians, support, origins), 6);
+        Matrix out;
+        lwa_jacobians(joint_jacobians, support, origins, out);
+        return as_array3(std::move(out), 6);
       },
       arg("joint_jacobians"), arg("support"), arg("origins"),
       "LOCAL_WORLD_ALIGNED frame Jacobians (F, 6, nv) from data.J (6, nv).");

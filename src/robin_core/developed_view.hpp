@@ -62,7 +62,10 @@ DevelopedViewStack developed_view_stack(const Stack3& jacobians, MatrixIn origin
 // LOCAL_WORLD_ALIGNED frame Jacobians [v of the origin; omega] in frame 0 of frames with
 // origins (F, 3) [m], from the world-frame joint Jacobians (6, nv) (Pinocchio's data.J):
 // v + omega x O and omega in the columns `support` (F, nv) marks, zero elsewhere.
-// Returns (F * 6, nv) row-major, the layout of a C-order (F, 6, nv) array.
-Matrix lwa_jacobians(StridedMatrixIn joint_jacobians, BoolMatrixIn support, MatrixIn origins);
+// Writes (F * 6, nv) row-major, the layout of a C-order (F, 6, nv) array, into out: zeroed
+// when it has another shape, else only the support's entries are written (a buffer kept
+// for the same support stays zero elsewhere).
+void lwa_jacobians(StridedMatrixIn joint_jacobians, BoolMatrixIn support, MatrixIn origins,
+                   Matrix& out);
 
 }  // namespace robin

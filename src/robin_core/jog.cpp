@@ -58,7 +58,7 @@ bool continues(VectorIn q, VectorIn last, VectorIn jump, double dt) {
 
 Plan plan(const PlanSetup& setup, VectorIn q, VectorIn xdot, double dt, bool tracking,
           VectorIn target, const Held& held, const PlanGains& gains, MatrixIn origins,
-          MatrixIn axes, StridedMatrixIn joint_jacobians) {
+          MatrixIn axes, StridedMatrixIn joint_jacobians, Matrix& jacobians) {
   Plan result;
   const MatrixIn joints = setup.joints;
   const auto [status, clipped, new_start] =
@@ -72,7 +72,7 @@ Plan plan(const PlanSetup& setup, VectorIn q, VectorIn xdot, double dt, bool tra
     return result;
   }
   const bool is_held = held.held && !new_start;
-  const Matrix jacobians = lwa_jacobians(joint_jacobians, setup.support, origins);
+  lwa_jacobians(joint_jacobians, setup.support, origins, jacobians);
   DevelopedViewStack view = developed_view_stack(stack_view(jacobians, 6), origins, axes,
                                                  setup.slots, setup.kinds, setup.radii,
                                                  held.previous, is_held);
@@ -176,10 +176,11 @@ void bind_jog(nb::module_& m) {
                               radius, h_star,    k2,          obstacles,   weight,
                               report_form, link_scale, joints, locked};
         const auto [origins, axes] = origins_and_axes(table, rows, rows.size());
+        Matrix jacobians;
         const Plan r = plan(setup, q, xdot, dt, tracking, target,
                             Held{reference, previous, jogged, held, last},
                             PlanGains{feedback_gain, gain, centring_gain, threshold, max_damping},
-                            origins, axes, joint_jacobians);
+                            origins, axes, joint_jacobians, jacobians);
         const LimitedSolution& s = r.solved;
         if (r.status == 0) {  // the kept and work arrays, in place
           reference = r.reference;

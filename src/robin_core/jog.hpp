@@ -62,10 +62,11 @@ struct Plan {
 // q is within jump dt (n,) of last in every joint.
 bool continues(VectorIn q, VectorIn last, VectorIn jump, double dt);
 
-// The plan at q, from the frames' origins and z axes (F, 3) and data.J (6, n) at q.
+// The plan at q, from the frames' origins and z axes (F, 3) and data.J (6, n) at q;
+// `jacobians` is the buffer of the frames' Jacobians (lwa_jacobians), kept by the caller.
 Plan plan(const PlanSetup& setup, VectorIn q, VectorIn xdot, double dt, bool tracking,
           VectorIn target, const Held& held, const PlanGains& gains, MatrixIn origins,
-          MatrixIn axes, StridedMatrixIn joint_jacobians);
+          MatrixIn axes, StridedMatrixIn joint_jacobians, Matrix& jacobians);
 
 // One correction of q_next: the residual is the promised task motion minus the motion from
 // states to the coordinates at q_next (the task frames' origins and axes there). Returns the

@@ -19,12 +19,6 @@ namespace {
 using Eigen::Index;
 const double INF = std::numeric_limits<double>::infinity();
 
-[[noreturn, gnu::cold]] void out_of_range(const char* message) {
-  throw std::out_of_range(message);
-}
-inline void in_range(int64_t index, Index size, const char* message) {
-  if (index < 0 || index >= size) out_of_range(message);
-}
 // numba raises ZeroDivisionError on a float division by zero
 [[noreturn]] void zero_division() {
   PyErr_SetString(PyExc_ZeroDivisionError, "division by zero");
@@ -148,15 +142,16 @@ Vector least_change(MatrixIn G, VectorIn need, VectorOut lam) {
   return y;
 }
 
-void pair_distances(MatrixIn table, IntIn rows, MatrixIn bodies, MatrixIn solids,
-                    IntMatrixIn pairs, MatrixOut pair_state, double far, MatrixOut work,
-                    const double* moved) {
+void check_pairs(Index table_rows, Index table_cols, IntIn rows, MatrixIn bodies,
+                 MatrixIn solids, IntMatrixIn pairs, MatrixIn pair_state, MatrixIn work) {
   const Index count = bodies.rows(), total = pairs.rows();
-  require(bodies.cols() >= 7 && rows.size() >= count && table.cols() >= 12,
+  require(bodies.cols() >= 7 && rows.size() >= count && table_cols >= 12,
           "_pair_distances: bodies (B, >= 7), rows (B,), table (K, 12)");
   require(pairs.cols() >= 3 && pair_state.rows() >= total && pair_state.cols() >= 2 &&
               work.rows() >= total && work.cols() >= 10,
           "_pair_distances: pairs (P, >= 3), pair_state (P, 2), work (P, 10)");
+  for (Index k = 0; k < count; ++k)
+    in_range(rows[k], table_rows, "_pair_distances: a body's placement row is out of range");
   for (Index p = 0; p < total; ++p) {
     in_range(pairs(p, 1), count, "_pair_distances: a pair's first body is out of range");
     if (pairs(p, 0) == BODY_PAIR) {
@@ -168,11 +163,16 @@ void pair_distances(MatrixIn table, IntIn rows, MatrixIn bodies, MatrixIn solids
               "_pair_distances: a solid row is too short for its kind");
     }
   }
+}
+
+void pair_distances(MatrixIn table, IntIn rows, MatrixIn bodies, MatrixIn solids,
+                    IntMatrixIn pairs, MatrixOut pair_state, double far, MatrixOut work,
+                    const double* moved) {
+  const Index count = bodies.rows(), total = pairs.rows();
   // the bodies' ends in frame 0 and the radii of their bounding spheres
   Matrix a(count, 3), b(count, 3);
   std::vector<double> reach(count);
   for (Index k = 0; k < count; ++k) {
-    in_range(rows[k], table.rows(), "_pair_distances: a body's placement row is out of range");
     const double* placement = table.row(rows[k]).data();
     double half = 0.0;
     for (int i = 0; i < 3; ++i) {
@@ -283,22 +283,32 @@ void rate_rows(const StridedMatrixIn& joint_jacobians, IntMatrixIn pairs,
              normals.row(p).data(), &out(p, 0), n);
 }
 
-std::tuple<int64_t, int64_t, bool> check_dampers(
+void check_damper_tables(Index n, Index table_rows, Index table_cols, IntIn rows,
+                         const StridedMatrixIn& joint_jacobians, MatrixIn bodies,
+                         MatrixIn solids, IntMatrixIn pairs, MatrixIn pair_state,
+                         const BoolMatrixIn& support, VectorIn settings, MatrixIn work,
+                         MatrixIn A, VectorIn bound, Index active, VectorIn state) {
+  const Index total = pairs.rows(), count_bodies = bodies.rows();
+  require(settings.size() >= 3 + n && bodies.cols() >= 7 + n,
+          "_check: settings (3 + n,), bodies (B, 7 + n)");
+  require(state.size() == n + 4 + count_bodies, "_check: state (n + 4 + B,)");
+  require(pairs.cols() >= 4 && A.rows() >= total && A.cols() >= n && bound.size() >= total &&
+              active >= total,
+          "_check: pairs (P, 4), A (P, n), bound (P,), active (P,)");
+  for (Index p = 0; p < total; ++p)
+    in_range(pairs(p, 3), 4, "_check: a pair's group is out of range");
+  check_rates(joint_jacobians, pairs, support, A.cols());
+  check_pairs(table_rows, table_cols, rows, bodies, solids, pairs, pair_state, work);
+}
+
+std::tuple<int64_t, int64_t, bool> dampers(
     VectorIn q, VectorIn qdot, VectorIn previous_qdot, double dt, MatrixIn table, IntIn rows,
     const StridedMatrixIn& joint_jacobians, MatrixIn bodies, MatrixIn solids, IntMatrixIn pairs,
     MatrixOut pair_state, const BoolMatrixIn& support, VectorIn settings, MatrixOut work,
     MatrixOut A, VectorOut bound, IntOut active, VectorOut state) {
   const Index n = q.size(), total = pairs.rows(), count_bodies = bodies.rows();
-  require(qdot.size() >= n && (previous_qdot.size() == 0 || previous_qdot.size() >= n) &&
-              settings.size() >= 3 + n && bodies.cols() >= 7 + n,
-          "_check: qdot, previous_qdot (n,), settings (3 + n,), bodies (B, 7 + n)");
-  require(state.size() == n + 4 + count_bodies, "_check: state (n + 4 + B,)");
-  require(pairs.cols() >= 4 && A.rows() >= total && A.cols() >= n && bound.size() >= total &&
-              active.size() >= total,
-          "_check: pairs (P, 4), A (P, n), bound (P,), active (P,)");
-  for (Index p = 0; p < total; ++p)
-    in_range(pairs(p, 3), 4, "_check: a pair's group is out of range");
-  check_rates(joint_jacobians, pairs, support, A.cols());
+  require(qdot.size() >= n && (previous_qdot.size() == 0 || previous_qdot.size() >= n),
+          "_check: qdot, previous_qdot (n,)");
   const double influence = settings[0], approach_speed = settings[1], far = settings[2];
   const double* acceleration = settings.data() + 3;
   double* last_q = state.data();
@@ -364,6 +374,7 @@ void bind_safety(nb::module_& m) {
       [](MatrixIn table, IntIn rows, MatrixIn bodies, MatrixIn solids, IntMatrixIn pairs,
          MatrixOut pair_state, double far, MatrixOut work, VectorIn moved) {
         require(moved.size() >= bodies.rows(), "_pair_distances: moved (B,)");
+        check_pairs(table.rows(), table.cols(), rows, bodies, solids, pairs, pair_state, work);
         pair_distances(table, rows, bodies, solids, pairs, pair_state, far, work, moved.data());
       },
       arg("table"), arg("rows"), arg("bodies"), arg("solids"), arg("pairs"), arg("pair_state"),
@@ -372,7 +383,21 @@ void bind_safety(nb::module_& m) {
   m.def("_rate_rows", &rate_rows, arg("joint_jacobians"), arg("pairs"), arg("support"),
         arg("witness"), arg("normals"), arg("out"),
         "d(distance)/dq of every pair into ``out`` (pairs, n).");
-  m.def("_check", &check_dampers, arg("q"), arg("qdot"), arg("previous_qdot"), arg("dt"),
+  m.def(
+      "_check",
+      [](VectorIn q, VectorIn qdot, VectorIn previous_qdot, double dt, MatrixIn table,
+         IntIn rows, const StridedMatrixIn& joint_jacobians, MatrixIn bodies, MatrixIn solids,
+         IntMatrixIn pairs, MatrixOut pair_state, const BoolMatrixIn& support,
+         VectorIn settings, MatrixOut work, MatrixOut A, VectorOut bound, IntOut active,
+         VectorOut state) {
+        check_damper_tables(q.size(), table.rows(), table.cols(), rows, joint_jacobians,
+                            bodies, solids, pairs, pair_state, support, settings, work, A,
+                            bound, active.size(), state);
+        return dampers(q, qdot, previous_qdot, dt, table, rows, joint_jacobians, bodies,
+                       solids, pairs, pair_state, support, settings, work, A, bound, active,
+                       state);
+      },
+      arg("q"), arg("qdot"), arg("previous_qdot"), arg("dt"),
         arg("table"), arg("rows"), arg("joint_jacobians"), arg("bodies"), arg("solids"),
         arg("pairs"), arg("pair_state"), arg("support"), arg("settings"), arg("work"), arg("A"),
         arg("bound"), arg("active"), arg("state"),

@@ -38,6 +38,12 @@ Vector least_change(MatrixIn G, VectorIn need, VectorOut lam);
 // `rows` (B,) of the placement table (K, 12) [rotation column-major, translation];
 // pair_state (P, 2): allowance, slack (updated); moved (B,): each body's motion bound [m]
 // since the last call. A pair farther than `far` beyond its allowance keeps a lower bound.
+// _pair_distances' checks of its tables (placement table (table_rows, table_cols)): the
+// shapes, and every index in range (once, before the calls that trust them).
+void check_pairs(Eigen::Index table_rows, Eigen::Index table_cols, IntIn rows, MatrixIn bodies,
+                 MatrixIn solids, IntMatrixIn pairs, MatrixIn pair_state, MatrixIn work);
+
+// Without checks: check_pairs has passed on these tables.
 void pair_distances(MatrixIn table, IntIn rows, MatrixIn bodies, MatrixIn solids,
                     IntMatrixIn pairs, MatrixOut pair_state, double far, MatrixOut work,
                     const double* moved);
@@ -53,12 +59,21 @@ void rate_row(const StridedMatrixIn& joint_jacobians, const int64_t* pair,
 void rate_rows(const StridedMatrixIn& joint_jacobians, IntMatrixIn pairs,
                const BoolMatrixIn& support, MatrixIn witness, MatrixIn normals, MatrixOut out);
 
+// _check's checks of its tables (check_pairs' too) for n joints; `active` is the size of
+// the active buffer.
+void check_damper_tables(Eigen::Index n, Eigen::Index table_rows, Eigen::Index table_cols,
+                         IntIn rows, const StridedMatrixIn& joint_jacobians, MatrixIn bodies,
+                         MatrixIn solids, IntMatrixIn pairs, MatrixIn pair_state,
+                         const BoolMatrixIn& support, VectorIn settings, MatrixIn work,
+                         MatrixIn A, VectorIn bound, Eigen::Index active, VectorIn state);
+
 // _check: the velocity dampers of one step (module doc of safety.py, steps 1-3) written
 // into work (distances), A (k, n), bound (k,) and active (k,) (their pairs), state (the last
 // q (n,), the group minima (4,), the bodies' motion (B,)); settings: influence, approach
 // speed, far, the acceleration limits (n,). Returns (k, the pair nearest beyond its
-// allowance, whether qdot violates a damper).
-std::tuple<int64_t, int64_t, bool> check_dampers(
+// allowance, whether qdot violates a damper). Without checks: check_damper_tables has
+// passed on these tables.
+std::tuple<int64_t, int64_t, bool> dampers(
     VectorIn q, VectorIn qdot, VectorIn previous_qdot, double dt, MatrixIn table, IntIn rows,
     const StridedMatrixIn& joint_jacobians, MatrixIn bodies, MatrixIn solids, IntMatrixIn pairs,
     MatrixOut pair_state, const BoolMatrixIn& support, VectorIn settings, MatrixOut work,

@@ -12,6 +12,7 @@
 #include <pinocchio/multibody/model.hpp>
 #include <pinocchio/serialization/model.hpp>
 
+#include <nanobind/stl/optional.h>
 #include <nanobind/stl/vector.h>
 #include <nanobind/stl/string.h>
 #include <optional>
@@ -101,6 +102,8 @@ class JogCore {
     data_ = Data(model_);
     for (int64_t f : frames) frames_.push_back(pinocchio::FrameIndex(f));
     for (int64_t f : task_frames) task_frames_.push_back(pinocchio::FrameIndex(f));
+    for (const auto f : frames_) in_range(int64_t(f), model_.nframes, "JogCore: a frame");
+    placed_ = frames_;
   }
 
   void set_safety(const std::vector<int64_t>& frames, const Matrix& bodies, const Matrix& solids,
@@ -114,12 +117,33 @@ class JogCore {
     A_.resize(total, model_.nv);
     bound_.resize(total);
     active_.resize(total);
+    check_damper_tables(model_.nv, count, 12, body_rows_, data_.J, s.bodies, s.solids, s.pairs,
+                        matrix_of(s.pair_state), s.support, s.settings, matrix_of(s.work), A_,
+                        bound_, total, vector_of(s.state));
+    for (const auto f : s.frames) in_range(int64_t(f), model_.nframes, "set_safety: a body frame");
+    placed_ = frames_;
+    placed_.insert(placed_.end(), s.frames.begin(), s.frames.end());
     safety_ = std::move(s);
   }
 
+  // The arrays each successful step writes its result into (q_next, qdot (n,), x, error
+  // (dim,), the joints at a limit (n,)): the caller copies them out.
+  void set_outputs(Shared q, Shared qdot, Shared x, Shared error, SharedBool limited) {
+    require(q.size() == size_t(model_.nq) && qdot.size() == size_t(model_.nv) &&
+                x.size() == size_t(setup_.slots.size()) && error.size() == x.size() &&
+                limited.size() == size_t(model_.nv),
+            "set_outputs: q, qdot, limited (n,), x, error (dim,)");
+    outputs_ = Outputs{q, qdot, x, error, limited};
+  }
+
+  // The step; with `own_last`, the last q and qdot are the output arrays' (this core's last
+  // step), else last_q and last_qdot ((0,): unknown).
   StepResult step(VectorIn q, VectorIn xdot, double dt, bool tracking, VectorIn target,
-                  bool held, VectorIn last_q, VectorIn last_qdot, const PlanGains& gains,
-                  bool corrector) {
+                  bool held, bool own_last, VectorIn given_q, VectorIn given_qdot,
+                  const PlanGains& gains, bool corrector) {
+    require(outputs_.has_value() || !own_last, "step: own_last without set_outputs");
+    const VectorIn last_q = own_last ? VectorIn(vector_of(outputs_->q)) : given_q;
+    const VectorIn last_qdot = own_last ? VectorIn(vector_of(outputs_->qdot)) : given_qdot;
     StepResult out;
     const MatrixIn joints = setup_.joints;
     // the velocity the robot has, when q continues the last step ((0,): unknown)
@@ -129,11 +153,11 @@ class JogCore {
     auto jogged = bools_of(jogged_);
     const BoolVector was_jogged = jogged;  // before this step's plan
     pinocchio::computeJointJacobians(model_, data_, q);
-    pinocchio::updateFramePlacements(model_, data_);
+    for (const auto f : placed_) pinocchio::updateFramePlacement(model_, data_, f);
     read_frames(data_, frames_, frames_.size(), origins_, axes_);
     const Plan plan = robin::plan(setup_, q, xdot, dt, tracking, target,
                                   Held{reference, previous, jogged, held, last_q}, gains,
-                                  origins_, axes_, data_.J);
+                                  origins_, axes_, data_.J, jacobians_);
     if (plan.status) {  // nothing changed: the general path raises the error
       out.status = plan.status;
       return out;
@@ -148,13 +172,12 @@ class JogCore {
       auto pair_state = matrix_of(s.pair_state);
       auto work = matrix_of(s.work);
       auto state = vector_of(s.state);
-      std::get<0>(saved_) = pair_state;
-      std::get<1>(saved_) = work;
-      std::get<2>(saved_) = state;
+      saved_pair_state_ = pair_state;  // what the layer carries to the next step (work
+      saved_state_ = state;            // holds this step's distances only)
       body_table(data_, s.frames, table_);
       const Eigen::Index n = q.size();
       const auto [count, closest, violated] =
-          check_dampers(q, qdot, previous_qdot, dt, table_, body_rows_, data_.J, s.bodies,
+          dampers(q, qdot, previous_qdot, dt, table_, body_rows_, data_.J, s.bodies,
                         s.solids, s.pairs, pair_state, s.support, s.settings, work, A_,
                         bound_, active_, state);
       out.closest = closest;
@@ -235,26 +258,43 @@ class JogCore {
   }
 
  private:
-  // the safety layer's held arrays as they were before this step
+  // the safety layer's held arrays as they were before this step (not the work array: the
+  // distances of one step, rewritten by the next)
   void restore() {
     if (!safety_) return;
-    matrix_of(safety_->pair_state) = std::get<0>(saved_);
-    matrix_of(safety_->work) = std::get<1>(saved_);
-    vector_of(safety_->state) = std::get<2>(saved_);
+    matrix_of(safety_->pair_state) = saved_pair_state_;
+    vector_of(safety_->state) = saved_state_;
   }
 
   Model model_;
   Data data_;
-  std::vector<pinocchio::FrameIndex> frames_, task_frames_;
+  // the frames the step reads, and those with the bodies' frames (placed each step)
+  std::vector<pinocchio::FrameIndex> frames_, task_frames_, placed_;
   PlanSetup setup_;
   Shared reference_, previous_;
   SharedBool jogged_;
   std::optional<SafetyArrays> safety_;
   // scratch of one step
-  Matrix origins_, axes_, table_, A_;
+  Matrix origins_, axes_, table_, A_, jacobians_;
   Vector bound_;
   IntVector active_, body_rows_;
-  std::tuple<Matrix, Matrix, Vector> saved_;
+  Matrix saved_pair_state_;
+  Vector saved_state_;
+  struct Outputs {
+    Shared q, qdot, x, error;
+    SharedBool limited;
+  };
+  std::optional<Outputs> outputs_;
+
+ public:
+  // a successful step's result into the output arrays
+  void write(const StepResult& r) {
+    vector_of(outputs_->q) = r.q;
+    vector_of(outputs_->qdot) = r.qdot;
+    vector_of(outputs_->x) = r.x;
+    vector_of(outputs_->error) = r.error;
+    bools_of(outputs_->limited) = r.limited;
+  }
 };
 
 }  // namespace robin
@@ -291,33 +331,32 @@ void bind_step(nb::module_& m) {
       .def("set_safety", &JogCore::set_safety, arg("frames"), arg("bodies"), arg("solids"),
            arg("pairs"), arg("support"), arg("settings"), arg("acceleration"),
            arg("pair_state"), arg("work"), arg("state"))
+      .def("set_outputs", &JogCore::set_outputs, arg("q"), arg("qdot"), arg("x"), arg("error"),
+           arg("limited"))
       .def(
           "step",
-          [](JogCore& core, VectorIn q, VectorIn xdot, double dt, bool tracking, VectorIn target,
-             bool held, VectorIn last_q, VectorIn last_qdot, const PlanGains& gains,
-             bool corrector, VectorOut out_q, VectorOut out_qdot, VectorOut out_x,
-             VectorOut out_error, BoolOut out_limited) {
+          // positional only (nanobind's quicker call): q, xdot, dt, target (None: jog),
+          // held, own_last, last_q, last_qdot (None: unknown), gains, corrector
+          [](JogCore& core, VectorIn q, VectorIn xdot, double dt,
+             const std::optional<VectorIn>& target, bool held, bool own_last,
+             const std::optional<VectorIn>& last_q, const std::optional<VectorIn>& last_qdot,
+             const PlanGains& gains, bool corrector) {
+            const Vector empty;
+            const VectorIn none(empty);
             const StepResult r =
-                core.step(q, xdot, dt, tracking, target, held, last_q, last_qdot, gains, corrector);
-            if (r.status == 0 || r.status == NON_FINITE) {
-              out_q = r.q;
-              out_qdot = r.qdot;
-            }
-            if (r.status == 0) {
-              out_x = r.x;
-              out_error = r.error;
-              out_limited = r.limited;
-            }
+                core.step(q, xdot, dt, target.has_value(), target ? *target : none, held,
+                          own_last, last_q ? *last_q : none, last_qdot ? *last_qdot : none,
+                          gains, corrector);
+            if (r.status == 0) core.write(r);
             const Vector& c = r.clearance.size() ? r.clearance : Vector::Zero(4).eval();
             return nb::make_tuple(r.status, r.sigma_min, r.damping, r.velocity_scale, r.beta,
                                   r.any_limited, r.scale, r.binding, r.closest, r.nearest, c[0],
                                   c[1], c[2], c[3], r.acceleration_limited);
           },
-          arg("q"), arg("xdot"), arg("dt"), arg("tracking"), arg("target"), arg("held"),
-          arg("last_q"), arg("last_qdot"), arg("gains"), arg("corrector"), arg("out_q"),
-          arg("out_qdot"), arg("out_x"), arg("out_error"), arg("out_limited"),
-          "One step: writes q_next, qdot, x, error and the limited joints into the out_* "
-          "arrays and returns (status, sigma_min, damping, velocity_scale, null_space_scale, "
-          "any_limited, the safety layer's task share, binding pair, closest pair, its "
-          "distance, the four group minima, acceleration limited).");
+          "One step (q, xdot, dt, target or None, held, own_last, last_q or None, last_qdot "
+          "or None, gains, corrector): on success (status 0) writes q_next, qdot, x, error "
+          "and the limited joints into the output arrays (set_outputs) and returns (status, "
+          "sigma_min, damping, velocity_scale, null_space_scale, any_limited, the safety "
+          "layer's task share, binding pair, closest pair, its distance, the four group "
+          "minima, acceleration limited); a failed step (status > 0) writes nothing.");
 }
