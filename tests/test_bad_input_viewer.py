@@ -942,4 +942,4 @@ def test_status_width_must_be_an_integer(short):
     for width in ("40", 40.5, True):
         with pytest.raises(robin_pin.ParameterError, match="width"):
             status.line(width)
-    assert len(status.line(40)) == 40
+    assert 0 < len(status.line(40)) <= 40

@@ -10,8 +10,10 @@ import dataclasses
 import re
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pexpect
@@ -160,7 +162,9 @@ def test_status_line_round_trip(seed):
     assert fields["z"] == pytest.approx(status.coordinates[1], abs=1e-4)
     assert fields["clr"] > 0
     assert parse_status("nothing here") is None
-    assert len(status.line(40)) == 40
+    narrow = status.line(40)  # whole fields, the lowest priority left out
+    assert len(narrow) <= 40 and set(narrow.split(" ")) <= set(status.line().split(" "))
+    assert {"mode", "jog", "ns", "v"} <= set(parse_status(narrow))
 
 
 def _coordinates(session: JogSession) -> np.ndarray:
@@ -366,6 +370,105 @@ def test_headless_script_writes_the_csv_and_the_plots(tmp_path):
     assert "min link clearance" in (out / "summary.txt").read_text()
 
 
+# --------------------------------------------------------------------------- real time or not
+
+
+class FakeViewer:
+    """Stands for RobinViewer in the program: records that it was started, writes --html."""
+
+    started: ClassVar[list[dict]] = []
+
+    def __init__(self, robot, **options) -> None:
+        FakeViewer.started.append(options)
+        self.error = None
+        self.url = "http://127.0.0.1:1/static/"
+
+    def display(self, q) -> None:
+        pass
+
+    def save_html(self, path, frames, dt) -> None:
+        Path(path).write_text(f"{len(frames)} frames")
+
+    def animate(self, frames, dt) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+@pytest.mark.parametrize(
+    ("flags", "viewer", "real_time"),
+    [
+        (["--html", "run.html"], False, False),  # the only output a file: no waiting
+        (["--out", "out"], False, False),
+        (["--no-viewer", "--html", "run.html"], False, False),
+        ([], True, True),  # nothing but the view: watched in real time
+        (["--open", "--html", "run.html"], True, True),  # the page opened: watched
+        (["--live", "--html", "run.html"], True, True),
+        (["--live", "--no-viewer"], False, True),  # on the status line
+    ],
+)
+def test_the_script_plays_in_real_time_only_to_be_watched(
+    tmp_path, monkeypatch, capsys, flags, viewer, real_time
+):
+    import robin_pin.viewer
+
+    (tmp_path / "short.toml").write_text(SHORT_SCENARIO)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(robin_pin.viewer, "RobinViewer", FakeViewer)
+    monkeypatch.setattr(FakeViewer, "started", [])
+    played = []
+    real_play_live = robin_pin.keyboard.play_live
+    monkeypatch.setattr(
+        robin_pin.keyboard,
+        "play_live",
+        lambda player, view=None: played.append(view) or real_play_live(player, view),
+    )
+    start = time.monotonic()
+    assert demo.main(["--script", "--scenario", "short.toml", *flags]) == 0
+    elapsed = time.monotonic() - start
+    out, err = capsys.readouterr()
+    assert bool(FakeViewer.started) == viewer
+    assert bool(played) == real_time
+    scenario = robin_pin.load_scenario(tmp_path / "short.toml")
+    if real_time:  # paced by the clock: at least the script's duration
+        assert elapsed >= scenario.duration
+        assert isinstance(played[0], FakeViewer) == viewer
+        times = [float(t) for t in re.findall(r"t= *([\d.]+) s \[dev\]", out)]
+        assert times and times == sorted(times) and times[-1] > 0.5 * scenario.duration
+    else:
+        assert "t=" not in out  # no live status line
+    said = "the script runs as fast as it computes, without the browser view" in err
+    assert said == ("--no-viewer" not in flags and not viewer)
+    if "--html" in flags:
+        assert (tmp_path / "run.html").is_file()
+
+
+def test_script_with_html_takes_no_real_time():
+    """The issue's command, the browser view not turned off: the run is computed as with
+    --no-viewer, no server is started, and it ends well before the script's 15 s of JOG
+    (a real-time replay cannot be faster than them)."""
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.monotonic()
+        result = subprocess.run(
+            [sys.executable, str(SCRIPT), "--script", "--html", "run.html"],
+            stdin=subprocess.DEVNULL,
+            capture_output=True,
+            text=True,
+            timeout=120,
+            cwd=folder,
+        )
+        elapsed = time.monotonic() - start
+        html = (Path(folder) / "run.html").stat().st_size
+    duration = robin_pin.load_scenario("seed").duration
+    assert result.returncode == 0, result.stderr
+    assert "robin_pin viewer:" not in result.stdout + result.stderr  # no server
+    assert "wrote run.html (301 frames)" in result.stdout and html > 100_000
+    # not a terminal: the one note, no progress lines
+    assert result.stderr.count("\n") == 1 and "--live" in result.stderr, result.stderr
+    assert elapsed < duration, elapsed
+
+
 # --------------------------------------------------------------------------- pseudo-terminal
 
 
@@ -554,6 +657,48 @@ def test_keyboard_jog_moves_l_z_h_alpha_and_stops_on_release(seed):
     finally:
         terminal.child.close(force=True)
     print(f"stop seen {min(latencies):.3f} .. {max(latencies):.3f} s after the last repeat")
+
+
+def test_80_column_terminal_says_what_it_loads_then_a_status_line_that_fits():
+    """On an 80-column terminal: a line on stderr before the robot is loaded, then status
+    lines of at most 79 characters with the mode, jog=, ns=, v= and l, z, h, alpha, whole
+    fields and no nan, the first one too."""
+    child = pexpect.spawn(
+        sys.executable,
+        [str(SCRIPT), "--no-viewer"],
+        dimensions=(24, 80),
+        encoding="utf-8",
+        timeout=60,
+        cwd=str(ROOT),
+    )
+    try:
+        child.expect(r"jog_demo: loading the robot and the controllers of scenario seed \.\.\.")
+        child.expect(r"\r(\[dev\][^\r]*)\x1b\[K")
+        lines = [child.match.group(1)]
+        child.send("d")
+        for _ in range(5):
+            child.expect(r"\r(\[dev\][^\r]*)\x1b\[K")
+            lines.append(child.match.group(1))
+        child.send("x")
+        child.expect(pexpect.EOF)
+        child.close()
+    finally:
+        child.close(force=True)
+    assert child.exitstatus == 0
+    for line in lines:
+        fields = parse_status(line)
+        assert len(line) <= 79 and "nan" not in line, line
+        assert {"mode", "jog", "ns", "v", "l", "z", "h", "alpha"} <= set(fields), line
+        assert line == parse_status_line_text(line)
+    assert any(parse_status(line)["jog"] == "+l" for line in lines), lines
+
+
+def parse_status_line_text(line: str) -> str:
+    """The part of ``line`` that the status pattern reads (all of it for a status line)."""
+    from robin_pin.keyboard import STATUS_PATTERN
+
+    match = STATUS_PATTERN.search(line)
+    return "" if match is None else match.group(0)
 
 
 def test_ctrl_c_saves_the_run_and_restores_the_terminal(tmp_path):

@@ -3,13 +3,22 @@
     python scripts/jog_demo.py                            keyboard JOG, browser view
     python scripts/jog_demo.py --no-viewer                keyboard JOG in the terminal only
     python scripts/jog_demo.py --no-viewer --script --out out/   headless script + files
+    python scripts/jog_demo.py --script --html run.html   offline animation, no waiting
 
 Keyboard mode: the three controllers of the report (1: 13-DoF developed-view JOG, 2: the
 alternative part's 5-DoF JOG in F_f, 3: the conventional part), ? for the key map, x to
 quit; a held key jogs, its release stops the motion within 0.1 s (a tap jogs for
---key-delay). See docs/demo.md. --script plays the scenario's script (in real time with
-the viewer) and prints its summary with and without the null-space term. --out writes
-trajectory.csv, summary.txt and the plots; --html a self-contained animation of the run.
+--key-delay). See docs/demo.md. --script plays the scenario's script and prints its
+summary with and without the null-space term. --out writes trajectory.csv, summary.txt and
+the plots; --html a self-contained animation of the run.
+Real time only to be watched: --script plays in real time in the browser view when no file
+is asked for (no --out, no --html) or with --open; with --out or --html it runs as fast as
+--no-viewer, without the browser view (the HTML file is the replay); --live plays it in real
+time anyway (in the browser view, or on the status line with --no-viewer).
+On a terminal, a line on stderr says what is being loaded, played or written. The status
+line fits the terminal: whole fields are left out, the clearances and smin first, the mode,
+halt=/slow=, jog=, lim=, v= and ns= last (the order: docs/demo.md); a number not known yet
+shows as --.
 Every file is checked writable before the run and written atomically; earlier results are
 not overwritten without --force. Bad input: one line on stderr, exit status 2.
 --guard M guards the 13-DoF JOG (and the script) with the exact 3D clearance to the pipe and
@@ -83,6 +92,12 @@ def parse_args(argv: list[str] | None, prog: str = PROG) -> argparse.Namespace:
     parser.add_argument("--no-viewer", action="store_true", help="headless: no browser view")
     parser.add_argument("--open", action="store_true", help="open the browser view's page")
     parser.add_argument(
+        "--live",
+        action="store_true",
+        help="with --script: play in real time even with --out/--html (in the browser view,\n"
+        "or on the terminal's status line with --no-viewer)",
+    )
+    parser.add_argument(
         "--out", type=Path, metavar="DIR", help="write trajectory.csv, summary.txt, plots"
     )
     parser.add_argument(
@@ -129,6 +144,30 @@ def parse_args(argv: list[str] | None, prog: str = PROG) -> argparse.Namespace:
     ):
         parser.error(f"--html {str(args.html)!r}: folder {str(args.html.parent)!r} does not exist")
     return args
+
+
+def plays_in_real_time(args: argparse.Namespace) -> bool:
+    """Whether ``--script`` plays in real time, to be watched: with ``--live``; in the
+    browser view (no ``--no-viewer``) with ``--open`` or when no file is asked for (no
+    ``--out``, no ``--html``). Otherwise as fast as it computes."""
+    if args.live:
+        return True
+    files = args.out is not None or args.html is not None
+    return not args.no_viewer and (args.open or not files)
+
+
+def uses_viewer(args: argparse.Namespace) -> bool:
+    """Whether the run opens the browser view: the keyboard JOG unless ``--no-viewer``; a
+    script only when it plays in real time (:func:`plays_in_real_time`) in it."""
+    return not args.no_viewer and (not args.script or plays_in_real_time(args))
+
+
+def phase(prog: str, text: str) -> None:
+    """Say on stderr what the program does next, ``<prog>: <text> ...``, when stderr is a
+    terminal (someone waits; a pipe or a log gets the results only)."""
+    with contextlib.suppress(OSError, ValueError):  # stderr gone or closed
+        if sys.stderr.isatty():
+            print(f"{prog.removesuffix('.py')}: {text} ...", file=sys.stderr, flush=True)
 
 
 def output_files(args: argparse.Namespace, scenario) -> list[Path]:
@@ -210,7 +249,9 @@ def _html(path: Path, frames: list, robot, scenario, viewer) -> None:
             )
 
 
-def _save(args, run: Run, compare: Run | None, scenario, robot, viewer, text: str, label) -> None:
+def _save(
+    args, run: Run, compare: Run | None, scenario, robot, viewer, text: str, label, prog: str
+) -> None:
     """Write every result it can (the trajectory first), then an OutputError naming what
     could not be written."""
     batch = Batch()
@@ -220,6 +261,7 @@ def _save(args, run: Run, compare: Run | None, scenario, robot, viewer, text: st
             args.out / "summary.txt", lambda: write_atomic(args.out / "summary.txt", text + "\n")
         )
         if scenario.mode == "developed_view":
+            phase(prog, f"drawing the plots into {args.out}")
             from robin_pin.plots import save_run_plots
 
             batch.save(
@@ -240,6 +282,7 @@ def _save(args, run: Run, compare: Run | None, scenario, robot, viewer, text: st
     frames = []
     if args.html:
         frames = _resample(run, HTML_FPS)
+        phase(prog, f"writing the animation {args.html} ({len(frames)} frames)")
         batch.save(args.html, lambda: _html(args.html, frames, robot, scenario, viewer))
     written = [str(path) for path in batch.written if path != args.html]
     if written:
@@ -289,8 +332,9 @@ def _main(argv: list[str] | None, prog: str) -> int:
         scenario = load_jog_scenario(args.scenario)
         # every file the run will write, checked before it starts
         check_targets(output_files(args, scenario), force=args.force)
+        phase(prog, f"loading the robot and the controllers of scenario {scenario.name}")
         robot = scenario.load_robot()
-        if scenario.variant != "full" and (args.html or not args.no_viewer):
+        if scenario.variant != "full" and (args.html or uses_viewer(args)):
             raise RobinError(
                 f"{scenario.source}: the browser view and --html draw the full robot; this "
                 f"scenario is of variant {scenario.variant!r}: use --no-viewer, no --html"
@@ -304,23 +348,32 @@ def _main(argv: list[str] | None, prog: str) -> int:
         return 2
 
     viewer, compare, status = None, None, 0
+    if args.script and not args.no_viewer and not uses_viewer(args):
+        _say(
+            f"{prog.removesuffix('.py')}: --out/--html: the script runs as fast as it "
+            "computes, without the browser view (--live: in real time)",
+            file=sys.stderr,
+        )
     try:
         try:
-            if not args.no_viewer:
+            if uses_viewer(args):
+                phase(prog, "starting the browser view")
                 from robin_pin.viewer import RobinViewer
 
                 viewer = RobinViewer(robot, **_viewer_options(scenario), open_browser=args.open)
             if player is not None:
-                if viewer is not None:
-                    if sys.stdin.isatty():
+                if plays_in_real_time(args):
+                    if viewer is not None and sys.stdin.isatty():
                         with contextlib.suppress(EOFError):
                             input("open the page, then press Enter to play the script ")
                     kb.play_live(player, viewer)
-                    if viewer.error is not None:  # the view died: the run went on without it
-                        viewer.close()
+                    if viewer is not None and viewer.error is not None:  # the view died:
+                        viewer.close()  # the run went on without it
                         viewer = None
                 else:
+                    phase(prog, f"playing the script ({scenario.duration:.1f} s of JOG)")
                     player.play()
+                phase(prog, "playing it again without the null-space term")
                 if compare_guard is None:
                     compare = run_scenario(scenario, False, robot)
                 else:  # the same script, guarded too
@@ -350,7 +403,8 @@ def _main(argv: list[str] | None, prog: str) -> int:
         _say(text)
         label = None if player is not None else "keyboard JOG"
         try:  # the live viewer writes --html only if it worked to the end
-            _save(args, run, compare, scenario, robot, None if status else viewer, text, label)
+            live_viewer = None if status else viewer
+            _save(args, run, compare, scenario, robot, live_viewer, text, label, prog)
         except (RobinError, OSError) as error:
             status = status if status == 130 else 2
             _say(f"{prog}: error: {error_line(error)}", file=sys.stderr)

@@ -103,20 +103,32 @@ def _interrupts_deferred() -> Iterator[None]:
 
 
 class _Screen:
-    """A status line refreshed in place, with messages printed above it."""
+    """A status line refreshed in place, with messages printed above it. The line fits the
+    terminal (its last column left free, so that it never wraps): the status drops whole
+    fields (:meth:`Status.line`); a prefix (the script's time) goes first when not even the
+    mode fits beside it."""
 
     def __init__(self, out: TextIO) -> None:
         self.out = out
         self.last = ""
 
     def columns(self) -> int:
+        """The terminal's width; for a stream that is not a terminal (or a terminal that
+        reports no size), ``COLUMNS`` or the controlling terminal's, else 120."""
         try:
-            return os.get_terminal_size(self.out.fileno()).columns
+            columns = os.get_terminal_size(self.out.fileno()).columns
         except (AttributeError, OSError, ValueError):  # not a terminal
-            return shutil.get_terminal_size((120, 24)).columns
+            columns = 0
+        return columns if columns > 0 else shutil.get_terminal_size((120, 24)).columns
+
+    def fit(self, status: Status, prefix: str = "") -> str:
+        """``prefix`` and the status as one line that fits the terminal."""
+        width = self.columns() - 1
+        line = status.line(max(width - len(prefix), 0))
+        return prefix + line if line else status.line(max(width, 0))
 
     def status(self, status: Status, prefix: str = "") -> None:
-        self.last = prefix + status.line(self.columns() - 1 - len(prefix))
+        self.last = self.fit(status, prefix)
         self.out.write("\r" + self.last + "\x1b[K")
         self.out.flush()
 
