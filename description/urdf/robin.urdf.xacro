@@ -76,10 +76,12 @@
       <parent link="dh_0"/>
       <child link="cell_1"/>
       <axis xyz="0 0 1"/>
+      <!-- effort="50" is a placeholder (kinematics only, see robin_inertial) -->
       <limit lower="${-rail_limit}" upper="${rail_limit}" velocity="${rail_velocity}" effort="50"/>
     </joint>
     <!-- The carriage on the rail; dh_1's z axis points radially to joint 2. -->
     <link name="cell_1">
+      <!-- placeholder mass and inertia, kinematics only (robin_macros.xacro, robin_inertial) -->
       <xacro:robin_inertial mass="1.0"/>
       <visual>
         <origin xyz="0 ${-rail_radius} 0" rpy="0 0 0"/>

@@ -2,6 +2,16 @@
 <!-- Macros of the ROBIN description: one standard D-H row, the snake cells, the rail. -->
 <robot xmlns:xacro="http://www.ros.org/wiki/xacro">
 
+  <!--
+    PLACEHOLDER DYNAMICS, FOR KINEMATICS ONLY: not estimates of the real robot. Every link
+    gets an isotropic inertia of 1e-4 x mass (kg m^2) with its centre of mass at the joint
+    (no origin), the carriage 1.0 kg and each of the twelve D-H rows 0.2 kg (3.4 kg in all
+    for variant full); every joint has effort="50" (N m). They are here because URDF
+    parsers want an inertial per moving link; nothing in robin_pin computes dynamics with
+    them (see docs/model.md). Do not use them for torques, gravity compensation or
+    simulation. The values are kept as they are: tests and the compiled core compare
+    models built from this description.
+  -->
   <xacro:macro name="robin_inertial" params="mass">
     <inertial>
       <mass value="${mass}"/>
@@ -38,6 +48,7 @@
       <child link="cell_${i}"/>
       <origin xyz="0 0 ${d}" rpy="0 0 0"/>
       <axis xyz="0 0 1"/>
+      <!-- effort="50" is a placeholder (kinematics only, see robin_inertial) -->
       <limit lower="${lower}" upper="${upper}" velocity="${velocity}" effort="50"/>
     </joint>
     <link name="cell_${i}">

@@ -10,8 +10,10 @@ docs/weld-format.md). For every weld (or the one named by ``--weld``) DIR receiv
   phase, joint positions [rad] and velocities [rad/s], planned and achieved probe pose);
 - ``<weld>_report.json``: tracking error (max, RMS), clearances, joint-limit margins,
   times and the coverage of the weld (also printed);
-- ``<weld>_developed_view.png`` / ``.svg``: planned against achieved path, the inlets, the
-  arm at a few instants and the coverage, above the tracking error and clearance in time.
+- ``<weld>_developed_view.png`` / ``.svg`` (:mod:`robin_pin.weld.plot`): planned against
+  achieved path, the inlets and the coverage of the weld and of the band beside it, the
+  band's coverage map, the arm in small multiples, and the tracking errors and clearances
+  in time.
 
 ``<weld>`` is the weld's name made safe as a file name (characters other than letters,
 digits, ``.``, ``_`` and ``-`` become ``_``, no leading dot, at most 100 characters), made
@@ -30,20 +32,10 @@ short is not saved), exit status 130.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
-import numpy as np
 import pinocchio as pin
-from matplotlib.collections import LineCollection
-from matplotlib.patches import Circle
 
-from robin_pin.developed_view import point_coordinates, unwrap_l
 from robin_pin.output import (
     Batch,
     ProgramParser,
@@ -57,12 +49,8 @@ from robin_pin.output import (
     user_errors,
     write_atomic,
 )
-from robin_pin.plots import save_figure
 from robin_pin.runs import weld_scenarios
 from robin_pin.weld import (
-    CHAIN_FRAMES,
-    PHASES,
-    STATES,
     Inspection,
     format_report,
     inspect_weld,
@@ -70,122 +58,9 @@ from robin_pin.weld import (
     load_weld_scenario,
     write_trajectory,
 )
+from robin_pin.weld.plot import plot_inspection
 
 PROG = "inspect_weld.py"
-COLOURS = {
-    "inspected": "tab:green",
-    "out_of_reach": "tab:orange",
-    "blocked_arm": "tab:red",
-    "blocked_inlet": "0.45",
-}
-
-
-def _chain(model: pin.Model, q: np.ndarray, radius: float, near_l: float) -> np.ndarray:
-    """(l, z) of the chain frames at ``q``, l unwrapped link by link from the probe end."""
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, q)
-    points = np.array(
-        [
-            point_coordinates(data.oMf[model.getFrameId(f)].translation, radius)[:2]
-            for f in CHAIN_FRAMES
-            if model.existFrame(f)
-        ]
-    )
-    previous = near_l
-    for i in range(len(points) - 1, -1, -1):
-        points[i, 0] = float(unwrap_l(points[i, 0], previous, radius))
-        previous = points[i, 0]
-    return points
-
-
-def _title_name(name: str, width: int = 60) -> str:
-    """A weld's name for a plot title: one line, shortened, ``$`` not read as math."""
-    name = printable(name)
-    name = name if len(name) <= width else name[: width - 3] + "..."
-    return name.replace("$", r"\$")
-
-
-def plot_inspection(inspection: Inspection, model: pin.Model, stem: Path) -> list[Path]:
-    """The developed-view plot of an inspection as ``stem``.png and ``stem``.svg."""
-    tr, radius = inspection.tracking, inspection.pipe_radius
-    fig, (ax, axe) = plt.subplots(
-        2, 1, figsize=(11, 9), gridspec_kw={"height_ratios": [3, 1.2]}, constrained_layout=True
-    )
-    # the arm at a few instants
-    chains = [
-        _chain(model, tr.q[i], radius, tr.achieved[i, 0])
-        for i in np.linspace(0, len(tr.q) - 1, 9).round().astype(int)
-    ]
-    for chain in chains:
-        ax.plot(chain[:, 0], chain[:, 1], "-o", color="0.75", lw=1, ms=2.5, zorder=1)
-    # planned and achieved path
-    startup = tr.phase == PHASES.index("startup")
-    ax.plot(
-        *inspection.startup.x[:, :2].T, "--", color="tab:blue", lw=1, label="start-up (planned)"
-    )
-    ax.plot(*inspection.path.x[:, :2].T, "-", color="tab:blue", lw=1, label="probe path (planned)")
-    ax.plot(*tr.achieved[startup, :2].T, ":", color="k", lw=1)
-    ax.plot(*tr.achieved[~startup, :2].T, "-", color="k", lw=0.6, label="probe (achieved)")
-    # coverage along the weld centreline
-    line = inspection.centreline()
-    cov = inspection.coverage
-    l, z, _ = line.at(cov.edges)
-    segments = np.stack([np.column_stack([l[:-1], z[:-1]]), np.column_stack([l[1:], z[1:]])], 1)
-    colours = [COLOURS[STATES[s]] for s in cov.state]
-    # matplotlib's stubs take a sequence of segments, not an (N, 2, 2) array (which it accepts)
-    lines = LineCollection(segments, colors=colours, linewidths=4, zorder=3)  # type: ignore[arg-type]
-    ax.add_collection(lines)
-    fractions = cov.fractions()
-    for state in STATES:
-        ax.plot([], [], color=COLOURS[state], lw=4, label=f"weld: {state} {fractions[state]:.1%}")
-    # inlets, repeated by whole turns over the plotted l range
-    shown = np.concatenate([tr.achieved[:, :2], inspection.path.x[:, :2], *chains])
-    (lo, zlo), (hi, zhi) = shown.min(axis=0) - 0.08, shown.max(axis=0) + 0.08
-    period = 2.0 * math.pi * radius
-    for j, o in enumerate(inspection.obstacles):
-        for k in range(math.floor((lo - o.l) / period), math.ceil((hi - o.l) / period) + 1):
-            centre = (o.l + k * period, o.z)
-            if not (
-                lo - o.radius < centre[0] < hi + o.radius and zlo - o.radius < o.z < zhi + o.radius
-            ):
-                continue
-            ax.add_patch(Circle(centre, o.radius, color="0.85", ec="0.4", zorder=0))
-            ax.text(*centre, f"inlet {j}", ha="center", va="center", fontsize=8, clip_on=True)
-    for k in range(math.floor(lo / period), math.ceil(hi / period) + 1):
-        ax.axvline(k * period - 0.5 * period, color="0.8", lw=0.5, ls=":")
-    ax.set_xlim(lo, hi)
-    ax.set_ylim(zlo, zhi)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("l = R atan2(y, x) [m] (unwrapped)")
-    ax.set_ylabel("z [m]")
-    report = inspection_report(inspection)
-    e = report["tracking_error"]["inspect"].get("max", {})
-    ax.set_title(
-        f"{_title_name(inspection.weld.name)}: {inspection.weld.kind}, "
-        f"{inspection.weld.pattern.kind}; max "
-        f"error {1e3 * max(e.get('l_m', 0), e.get('z_m', 0), e.get('h_m', 0)):.3g} mm, "
-        f"{e.get('alpha_deg', 0):.3g} deg; min clearance "
-        f"{1e3 * inspection.clearances.minimum.min():.1f} mm",
-        fontsize=10,
-    )
-    ax.legend(loc="best", fontsize=7, ncol=2)
-    # errors and clearance in time
-    err = np.abs(tr.error)
-    for k, name in enumerate(("l", "z", "h")):
-        axe.semilogy(tr.times, np.maximum(1e3 * err[:, k], 1e-9), lw=0.7, label=f"|e_{name}| [mm]")
-    axe.semilogy(tr.times, np.maximum(np.degrees(err[:, 3]), 1e-9), lw=0.7, label="|e_alpha| [deg]")
-    axe.axhline(1e3 * inspection.settings.position_tolerance, color="k", ls="--", lw=0.6)
-    axe.set_xlabel("time [s]")
-    axe.set_ylabel("tracking error")
-    axc = axe.twinx()
-    axc.plot(tr.times, 1e3 * inspection.clearances.minimum, color="tab:purple", lw=0.8)
-    axc.set_ylabel("min clearance of the arm [mm]", color="tab:purple")
-    axe.legend(loc="upper left", fontsize=7, ncol=4)
-    try:  # atomically, the suffixes added to the stem (a weld's name may hold a dot)
-        png, svg = save_figure(fig, stem, dpi=120)
-    finally:
-        plt.close(fig)
-    return [png, svg]
 
 
 def _replay(robot: pin.RobotWrapper, inspection: Inspection) -> None:

@@ -31,7 +31,9 @@ the developed view, through optional approach points) and the weld, and
 :func:`inspection_report` gives tracking errors, clearances, joint-limit margins, times and
 the coverage of the weld: which stations were inspected, which were out of reach (tracking
 error above tolerance, singular, joint at a limit), blocked by an inlet (the path point
-inside an inlet circle) or blocked for the arm (a link inside an inlet circle).
+inside an inlet circle) or blocked for the arm (a link inside an inlet circle), and
+:func:`band_coverage` the coverage of the band beside the weld by the probe's footprint (a
+map of cells over it).
 
 Weld scenarios: :func:`load_weld_scenario` reads a scenario TOML file with ``[[welds]]`` and
 ``[inspection]`` tables (format in ``docs/weld-format.md``).
@@ -52,11 +54,23 @@ The package, one concept a module (every name here is imported from them):
 :mod:`~robin_pin.weld.path` (:func:`plan_path`, :func:`startup_path`),
 :mod:`~robin_pin.weld.timing` (:func:`time_law`, :func:`heading_turn`),
 :mod:`~robin_pin.weld.tracking` (:func:`follow`), :mod:`~robin_pin.weld.clearances`,
-:mod:`~robin_pin.weld.coverage`, :mod:`~robin_pin.weld.inspection` (:func:`inspect_weld`),
+:mod:`~robin_pin.weld.coverage`, :mod:`~robin_pin.weld.band` (the band's coverage map),
+:mod:`~robin_pin.weld.inspection` (:func:`inspect_weld`),
 :mod:`~robin_pin.weld.report` (:func:`inspection_report`, :func:`format_report`) and
-:mod:`~robin_pin.weld.files` (:func:`load_weld_scenario`, :func:`write_trajectory`).
+:mod:`~robin_pin.weld.files` (:func:`load_weld_scenario`, :func:`write_trajectory`);
+:mod:`~robin_pin.weld.plot` draws an inspection (matplotlib; not imported here).
 """
 
+from robin_pin.weld.band import (
+    BAND_STATES,
+    Band,
+    BandCoverage,
+    ProbeFootprint,
+    band_coverage,
+    footprint_cover,
+    probe_footprint,
+    weld_band,
+)
 from robin_pin.weld.bounds import ANGULAR_SPEED as ANGULAR_SPEED
 from robin_pin.weld.bounds import HEADING_TOLERANCE as HEADING_TOLERANCE
 from robin_pin.weld.bounds import HEADING_TOLERANCE_DEG as HEADING_TOLERANCE_DEG
@@ -131,11 +145,14 @@ from robin_pin.weld.tracking import (
 from robin_pin.weld.tracking import PREDICTION_PERIOD as PREDICTION_PERIOD
 
 __all__ = [
+    "BAND_STATES",
     "CHAIN_FRAMES",
     "KINDS",
     "PATTERNS",
     "PHASES",
     "STATES",
+    "Band",
+    "BandCoverage",
     "Centreline",
     "CircumferentialWeld",
     "Clearances",
@@ -143,6 +160,7 @@ __all__ = [
     "Inspection",
     "InspectionSettings",
     "LongitudinalWeld",
+    "ProbeFootprint",
     "SaddleWeld",
     "ScanPattern",
     "TimeLaw",
@@ -150,16 +168,20 @@ __all__ = [
     "Weld",
     "WeldPath",
     "WeldScenario",
+    "band_coverage",
     "chain_clearances",
     "coverage",
     "follow",
+    "footprint_cover",
     "format_report",
     "heading_turn",
     "inspect_weld",
     "inspection_report",
     "load_weld_scenario",
     "plan_path",
+    "probe_footprint",
     "startup_path",
     "time_law",
+    "weld_band",
     "write_trajectory",
 ]

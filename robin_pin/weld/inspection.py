@@ -23,6 +23,7 @@ from robin_pin.jog import JogController
 from robin_pin.plant import Inlet
 from robin_pin.safety_report import CONTACT_DEPTH
 from robin_pin.scenario import show
+from robin_pin.weld.band import BandCoverage, band_coverage, probe_footprint, weld_band
 from robin_pin.weld.bounds import (
     ANGULAR_SPEED,
     HEADING_TOLERANCE,
@@ -90,7 +91,9 @@ class Inspection:
     ``startup`` move, the whole ``tracking`` (start-up then weld), the chain ``clearances``
     per row, the weld ``coverage``, 3D clearances ``clearance_3d`` (a dict), the
     ``settings``, joint names and limits of the robot, ``pipe_radius`` [m], ``obstacles``,
-    ``l_offset`` [m] the whole turns 2 pi R by which the weld was moved (l unwrapped)."""
+    ``l_offset`` [m] the whole turns 2 pi R by which the weld was moved (l unwrapped),
+    ``band`` the coverage of the band beside the weld by the probe's footprint (None for a
+    robot without a probe cylinder in its collision model)."""
 
     weld: Weld
     path: WeldPath
@@ -107,6 +110,7 @@ class Inspection:
     pipe_radius: float
     obstacles: tuple[Inlet, ...]
     l_offset: float = 0.0
+    band: BandCoverage | None = None
 
     def centreline(self) -> Centreline:
         """The weld centreline, moved by whole turns to where it was inspected."""
@@ -194,6 +198,24 @@ def inspect_weld(
             tracking.clearance[:, :3].min(axis=1), tracking.clearance[:, 3] + CONTACT_DEPTH
         )
     cov = coverage(path, tracking, arm, settings.position_tolerance, settings.heading_tolerance)
+    band = None
+    try:
+        footprint = probe_footprint(robot)
+    except ParameterError:
+        footprint = None
+    if footprint is not None:
+        line = weld.geometry.centreline(radius, settings.spacing)
+        line = replace(line, l=line.l + l_offset)
+        band = band_coverage(
+            weld_band(weld, line, footprint),
+            tracking,
+            arm,
+            footprint,
+            obstacles,
+            radius,
+            settings.position_tolerance,
+            settings.heading_tolerance,
+        )
     if settings.clearance_3d_period > 0 and obstacles:
         every = max(1, round(settings.clearance_3d_period / dt))
         rows = np.unique(
@@ -219,4 +241,5 @@ def inspect_weld(
         pipe_radius=radius,
         obstacles=obstacles,
         l_offset=l_offset,
+        band=band,
     )

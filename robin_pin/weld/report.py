@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from robin_pin.safety_report import CONTACT_DEPTH, GroupClearance, touches
+from robin_pin.weld.band import BAND_STATES, BandCoverage
 from robin_pin.weld.bounds import MAX_STRETCH
 from robin_pin.weld.clearances import _num
 from robin_pin.weld.coverage import STATES
@@ -47,6 +48,24 @@ def _lowest(inspection: Inspection) -> dict[str, Any]:
         "where": f"{c.frames[j]}-{c.frames[j + 1]}",
         "time_s": float(times[row]),
         "below_steps": int(np.sum(c.lowest < 0.0)),
+    }
+
+
+def _band(band: BandCoverage | None) -> dict[str, Any]:
+    """The band coverage (:mod:`robin_pin.weld.band`) as a JSON-ready dict."""
+    if band is None:
+        return {"available": False, "reason": "no probe cylinder in the collision model"}
+    b, f = band.band, band.footprint
+    du, dv = b.resolution
+    return {
+        "available": True,
+        "v_min_m": b.v_min,
+        "v_max_m": b.v_max,
+        "area_m2": float(b.area.sum()),
+        "cells": int(b.area.size),
+        "cell_m": [du, dv],
+        "footprint_m": {"near": f.near, "far": f.far, "width": 2.0 * f.half_width},
+        **{f"{k}_fraction": v for k, v in band.fractions().items()},
     }
 
 
@@ -146,6 +165,7 @@ def inspection_report(inspection: Inspection) -> dict[str, Any]:
                 {"state": s, "u_start_m": a, "u_end_m": b}
                 for s, a, b in inspection.coverage.intervals()
             ],
+            "band": _band(inspection.band),
         },
     }
     body = tr.clearance.min(axis=0)  # every control step, per body group
@@ -166,6 +186,7 @@ def inspection_report(inspection: Inspection) -> dict[str, Any]:
         and not touches(GroupClearance(*body))
         and not report["joint_limits"]["crossed"]
         and fractions["inspected"] == 1.0
+        and (inspection.band is None or inspection.band.fractions()["inspected"] == 1.0)
         and not tr.cut_off
     )
     return report
@@ -246,5 +267,14 @@ def format_report(report: dict[str, Any]) -> str:
     for item in cov["intervals"]:
         if item["state"] != "inspected":
             lines.append(f"  {item['state']}: u {item['u_start_m']:.4f} .. {item['u_end_m']:.4f} m")
+    band = cov.get("band", {})
+    if band.get("available"):
+        f = band["footprint_m"]
+        lines.append(
+            f"band coverage (probe footprint {1e3 * (f['far'] - f['near']):.0f} x "
+            f"{1e3 * f['width']:.0f} mm over v = {1e3 * band['v_min_m']:.1f} .. "
+            f"{1e3 * band['v_max_m']:.1f} mm from the weld): "
+            + ", ".join(f"{s} {band[f'{s}_fraction'] * 100:.1f} %" for s in BAND_STATES)
+        )
     lines.append("OK" if report["ok"] else "NOT OK")
     return "\n".join(lines)
