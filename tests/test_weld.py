@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from docs_numbers import agrees, quoted
 from reference import developed_view_reference, dh_forward
 
 import robin_pin
@@ -437,3 +438,33 @@ def test_script_writes_trajectory_report_and_plot(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         weld_program.main(["--scenario", str(scenario), "--out", str(out), "--weld", "nope"])
     assert info.value.code == 2
+
+
+def test_readme_weld_numbers_are_the_shipped_runs(inspected):
+    """README, 'Weld inspection': the numbers it quotes for the shipped welds, to their
+    written precision (issue 14: docs whose numbers are true)."""
+    reports = [inspection_report(inspected(n)) for n in ("girth", "saddle_inlet_0", "seam")]
+    steps = [r["clearance"]["3d_every_step"] for r in reports]
+    errors = [r["tracking_error"]["inspect"]["max"] for r in reports]
+    position_mm = 1e3 * max(max(e["l_m"], e["z_m"], e["h_m"]) for e in errors)
+    heading_deg = max(e["alpha_deg"] for e in errors)
+    nearest_mm = 1e3 * min(min(s["min_arm_m"], s["min_holder_m"], s["min_probe_m"]) for s in steps)
+    values = [
+        position_mm,
+        heading_deg,
+        nearest_mm,
+        1e3 * min(s["min_contact_m"] for s in steps),
+        sum(s["slowed_steps"] for s in steps),
+        sum(r["time"]["steps"] for r in reports),
+        min(r["joint_limits"]["min_margin_rad"] for r in reports),
+    ]
+    written = quoted(
+        "README.md",
+        r"at most {n} mm and {n} deg \(the joint acceleration limits\),\nno body comes closer "
+        r"than {n} mm to anything in 3D at any control step \(the probe {n} mm\nabove the "
+        r"pipe\), the safety layer slowed {n} of {n} steps and halted none, and no joint\n"
+        r"limit is crossed \(smallest margin {n} rad\)",
+    )
+    assert all(agrees(w, v) for w, v in zip(written, values, strict=True)), (written, values)
+    assert all(r["ok"] for r in reports) and sum(s["halted_steps"] for s in steps) == 0
+    assert all(r["coverage"]["band"]["inspected_fraction"] == 1.0 for r in reports)
