@@ -90,7 +90,11 @@ def parse_args(argv: list[str] | None, prog: str = PROG) -> argparse.Namespace:
         "--script", action="store_true", help="play the scenario's JOG script, no keyboard"
     )
     parser.add_argument("--no-viewer", action="store_true", help="headless: no browser view")
-    parser.add_argument("--open", action="store_true", help="open the browser view's page")
+    parser.add_argument(
+        "--open",
+        action="store_true",
+        help="open the browser view's page (the console page of the keyboard JOG)",
+    )
     parser.add_argument(
         "--live",
         action="store_true",
@@ -360,7 +364,10 @@ def _main(argv: list[str] | None, prog: str) -> int:
                 phase(prog, "starting the browser view")
                 from robin_pin.viewer import RobinViewer
 
-                viewer = RobinViewer(robot, **_viewer_options(scenario), open_browser=args.open)
+                # the keyboard JOG opens its console page instead (below)
+                viewer = RobinViewer(
+                    robot, **_viewer_options(scenario), open_browser=args.open and args.script
+                )
             if player is not None:
                 if plays_in_real_time(args):
                     if viewer is not None and sys.stdin.isatty():
@@ -381,6 +388,8 @@ def _main(argv: list[str] | None, prog: str) -> int:
             else:
                 keys = kb.Keyboard(key_delay=args.key_delay, key_timeout=args.key_timeout)
                 assert session is not None  # no script: the keyboard session
+                if viewer is not None:  # the console page: the JOG from the browser too
+                    keys.remote = viewer.console(session, open_browser=args.open)
                 kb.run_keyboard(session, keys, viewer=viewer)
         except KeyboardInterrupt:
             interrupt_taken()

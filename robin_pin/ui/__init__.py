@@ -18,7 +18,9 @@ The modules, one concept each, in the order they build on one another:
 
 - :mod:`robin_pin.ui.keys`: the key maps (:data:`MODES`, :data:`ACTIONS`, :func:`help_text`),
   :class:`KeyDecoder` (bytes -> key names) and :class:`Keyboard` (key events with
-  timestamps -> the current command); no terminal needed;
+  timestamps -> the current command, and the arbiter of the JOG's inputs: the terminal and
+  a :class:`Remote` such as the console page, one holding control at a time, the latched
+  stop); no terminal needed;
 - :mod:`robin_pin.ui.status`: :class:`Status`, the status line, and :func:`parse_status`,
   which reads it back;
 - :mod:`robin_pin.ui.session`: :class:`JogSession` runs the three controllers of the report
@@ -43,11 +45,14 @@ from robin_pin.ui.keys import (
     KEY_TIMEOUT,
     MODE_ORDER,
     MODES,
+    REMOTE_TIMEOUT,
     SPEEDS,
+    TERMINAL,
     Axis,
     Keyboard,
     KeyDecoder,
     ModeKeys,
+    Remote,
     help_text,
 )
 from robin_pin.ui.session import JogSession, Recorder, ScriptPlayer
@@ -73,9 +78,11 @@ __all__ = [
     "MAX_LAG",
     "MODES",
     "MODE_ORDER",
+    "REMOTE_TIMEOUT",
     "SPEEDS",
     "STATUS_PATTERN",
     "STATUS_PERIOD",
+    "TERMINAL",
     "TICK",
     "Axis",
     "JogSession",
@@ -83,6 +90,7 @@ __all__ = [
     "Keyboard",
     "ModeKeys",
     "Recorder",
+    "Remote",
     "ScriptPlayer",
     "Status",
     "ViewLostError",

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from robin_pin.exceptions import ParameterError, ScenarioError
+from robin_pin.exceptions import ParameterError, RobinError, ScenarioError
 from robin_pin.jog import (
     Guard,
     JogController,
@@ -182,7 +182,12 @@ class JogSession:
         self.monitor = scenario.controller(self.robot)
         self.recorder = Recorder(self.monitor, optimize=True)
         self.last_step: JogStep | None = None
+        #: (time [s], message) of the last step that failed (the JOG loop stops it), or None.
+        self.last_error: tuple[float, str] | None = None
+        #: How many times :meth:`reset` brought the robot back to the start pose.
+        self.resets = 0
         self._previous: dict[str, np.ndarray] = {}  # last status coordinates per mode
+        self._shown: tuple[tuple[str, ...], np.ndarray] | None = None
         self.mode = "developed_view"
 
     # -- modes ---------------------------------------------------------------------------
@@ -230,7 +235,11 @@ class JogSession:
     def step(self, xdot: np.ndarray) -> JogStep:
         """One control period ``dt`` with command ``xdot`` of the current mode."""
         part = self._slice(self.mode)
-        step = self.controller.step(self.q[part], xdot, self.dt)
+        try:
+            step = self.controller.step(self.q[part], xdot, self.dt)
+        except RobinError as error:
+            self.last_error = (self.time, str(error))
+            raise
         q_next = self.q.copy()
         q_next[part] = step.q
         moved = float(np.max(np.abs(q_next - self.q))) > self.MOVED
@@ -249,6 +258,7 @@ class JogSession:
 
     def reset(self) -> None:
         """Back to the start pose, every controller holding there."""
+        self.resets += 1
         self.q = self.start.copy()
         for controller in self._controllers.values():
             controller.reset()
@@ -265,6 +275,7 @@ class JogSession:
         x = _coordinates(controller, q, self._previous.get(self.mode))
         if x is not None:
             self._previous[self.mode] = x
+        self._shown = None if x is None else (controller.labels, x)
         return _status(
             MODES[self.mode].tag,
             x,
@@ -276,6 +287,13 @@ class JogSession:
             keyboard.speed,
             self._conventional_joints if self.mode == "alternative" else 0,
         )
+
+    @property
+    def shown(self) -> tuple[tuple[str, ...], np.ndarray] | None:
+        """The labels and values of the task coordinates the last :meth:`status` showed
+        (l, z, h, alpha first: the probe's, or in the conventional mode those of O7 and
+        z_6), None before the first status or where they are not known."""
+        return self._shown
 
     def run(self) -> Run:
         """What was run so far, the current pose last (Run.commanded is nan)."""

@@ -192,8 +192,8 @@ def run_keyboard(
             if data == b"":
                 return "eof"
             keys = decoder.feed(data) if data else decoder.flush()
-            for key in keys:
-                action = keyboard.press(key, now)
+            # the terminal's keys, then the other inputs' actions (the console page's)
+            for action in [keyboard.press(key, now) for key in keys] + keyboard.poll(now):
                 if action == "quit":
                     screen.status(session.status(keyboard, now))
                     return "quit"

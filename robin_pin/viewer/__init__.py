@@ -17,12 +17,16 @@ Read top-down, one concept per module:
 - :mod:`~robin_pin.viewer.geometry`: transforms and meshes (plain numpy);
 - :mod:`~robin_pin.viewer.channel`: the ZMQ link to the server and its sender thread (a
   queue of one frame, the timeouts);
+- :mod:`~robin_pin.viewer.console`: :class:`Console`, the operator's console page of a
+  keyboard JOG (numbers, warnings, the JOG from the page or a gamepad; ``static/`` holds
+  the page);
 - :mod:`~robin_pin.viewer.process`: :class:`MeshcatServer`, the server's child process seen
   from its parent, and the server's limits;
 - :mod:`~robin_pin.viewer.server`: the server's program itself (run in the child only: the
-  token login, the Host-header check, page dropping).
+  token login, the Host-header check, page dropping, the console's page and socket).
 """
 
+from robin_pin.viewer.console import Console
 from robin_pin.viewer.process import MeshcatServer, ViewerError
 from robin_pin.viewer.viewer import (
     EXTREMAL_FRAMES,
@@ -34,6 +38,7 @@ from robin_pin.viewer.viewer import (
 __all__ = [
     "EXTREMAL_FRAMES",
     "PROBE_FRAME",
+    "Console",
     "MeshcatServer",
     "RobinViewer",
     "ViewerError",

@@ -52,11 +52,13 @@ PAGE_STALE = 10.0
 class MeshcatServer:
     """meshcat's ZMQ/websocket bridge in a child process bound to a loopback ``host`` only.
 
-    Both ports are chosen free by the child. ``web_url`` is the page to open; ``zmq_url``
-    and ``token`` the address and the key of its ZMQ socket, which takes only peers that
-    log in with the key (ZMTP PLAIN, user ``robin_pin``, password ``token``) and of their
-    requests only those that carry it (as :class:`~robin_pin.viewer.RobinViewer` sends
-    them; meshcat's own ``meshcat.Visualizer`` is refused). Its web server answers only
+    Both ports are chosen free by the child. ``web_url`` is the page to open,
+    ``console_url`` the console page (with ``page_token``, the key of the console's page
+    and socket); ``zmq_url`` and ``token`` the address and the key of its ZMQ socket, which
+    takes only peers that log in with the key (ZMTP PLAIN, user ``robin_pin``, password
+    ``token``) and of their requests only those that carry it (as
+    :class:`~robin_pin.viewer.RobinViewer` sends them; meshcat's own
+    ``meshcat.Visualizer`` is refused). Its web server answers only
     requests for a loopback host with its port (``127.0.0.1``, ``localhost``, ``[::1]``),
     others get 403. Use it as a context manager or call :meth:`close`; it is closed at
     interpreter exit in any case. ``timeout`` [s]: how long it may take to start.
@@ -87,10 +89,11 @@ class MeshcatServer:
         )
         atexit.register(self.close)
         try:
-            lines = self._read_lines(3, timeout)
+            lines = self._read_lines(4, timeout)
             self.zmq_url = lines[0].removeprefix("zmq_url=")
             self.web_url = lines[1].removeprefix("web_url=")
             self.token = lines[2].removeprefix("token=").encode()
+            self.page_token = lines[3].removeprefix("page_token=")
         except BaseException:
             self.close()
             raise
@@ -118,6 +121,11 @@ class MeshcatServer:
                     )
                 buffer += chunk
         return buffer.decode().splitlines()[:count]
+
+    @property
+    def console_url(self) -> str:
+        """The console page (:mod:`robin_pin.viewer.console`), its page token in the URL."""
+        return self.web_url.removesuffix("static/") + "console?token=" + self.page_token
 
     @property
     def pid(self) -> int:

@@ -47,6 +47,52 @@ PROBE_COLOUR = 0x0B63CE
 TRAIL_COLOUR = 0x0B63CE
 WARN_COLOUR = 0xE01B1B
 
+#: The orbit camera's vertical field of view [rad] (meshcat's), the aspect ratio of the
+#: picture fitted into it (the console's scene pane is about square, a plain page wider),
+#: and the margin left round the picture (a factor on the field of view).
+FIELD_OF_VIEW = math.radians(75.0)
+FIT_ASPECT = 1.15
+FIT_MARGIN = 1.05
+#: How far round the pipe [rad] from the developed view's normal (x_0) the camera may look
+#: at the pipe (beyond, it would see the developed view edge-on), and how far from above.
+MAX_AZIMUTH = math.radians(40.0)
+ELEVATION = math.radians(8.0)
+
+
+def view_azimuth(angles: npt.ArrayLike) -> float:
+    """The direction [rad] round the pipe axis (from x_0) from which to look at the pipe so
+    that every inlet at ``angles`` [rad] (l / R) faces the camera as much as it can: the
+    middle of the shortest arc that holds them all, within +-:data:`MAX_AZIMUTH`."""
+    a = np.sort(np.mod(np.asarray(angles, dtype=float), 2.0 * math.pi))
+    gaps = np.diff(np.append(a, a[0] + 2.0 * math.pi))
+    widest = int(np.argmax(gaps))  # the arc starts after the widest gap, wraps round to it
+    start = a[(widest + 1) % len(a)]
+    middle = start + 0.5 * (2.0 * math.pi - gaps[widest])
+    middle = (middle + math.pi) % (2.0 * math.pi) - math.pi
+    return float(np.clip(middle, -MAX_AZIMUTH, MAX_AZIMUTH))
+
+
+def fit_camera(target: np.ndarray, azimuth: float, corners: np.ndarray) -> np.ndarray:
+    """The nearest camera position (frame 0, the orbit camera looking at the origin) that
+    looks at point ``target`` from ``azimuth`` (round the z axis, from x_0, a little from
+    above) and sees every point of ``corners`` (K, 3) within its field of view."""
+    direction = np.array([math.cos(azimuth), math.sin(azimuth), 0.0])
+    half = math.tan(0.5 * FIELD_OF_VIEW) / FIT_MARGIN
+    for s in np.arange(0.2, 50.0, 0.02):
+        camera = target + s * direction
+        camera[2] = np.hypot(camera[0], camera[1]) * math.tan(ELEVATION)
+        forward = -camera / np.linalg.norm(camera)
+        right = np.cross(forward, [0.0, 0.0, 1.0])
+        right /= np.linalg.norm(right)
+        up = np.cross(right, forward)
+        d = corners - camera
+        depth = d @ forward
+        if (depth > 0.05).all():
+            x, y = (d @ right) / depth, (d @ up) / depth
+            if np.abs(y).max() <= half and np.abs(x).max() <= FIT_ASPECT * half:
+                return camera
+    return camera
+
 
 class Scene:
     """The pipe, the inlets and the developed view of a viewer, on the meshcat nodes of
@@ -125,6 +171,25 @@ class Scene:
         right = self.sheet_origin[1] + math.pi * self.radius
         return np.array([0.0, 0.5 * (left + right), self.pipe_centre])
 
+    def camera_position(self) -> np.ndarray:
+        """Where the orbit camera stands (relative to the middle of the picture, frame-0
+        axes): it looks at the pipe from :func:`view_azimuth` of the inlets (from x_0
+        without inlets), and sees the pipe with the robot round it and the developed view
+        within its field of view."""
+        R, half, reach = self.radius, 0.5 * self.pipe_length, self.radius + 0.45
+        centre = self.centre()
+        axis = np.array([0.0, 0.0, self.pipe_centre]) - centre  # the pipe axis, mid-height
+        angles = [o.l / R for o in self.obstacles]
+        azimuth = view_azimuth(angles) if angles else 0.0
+        # the pipe and what stands round it (the robot), at both ends; the sheet's corners
+        turn = np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False)
+        ring = np.column_stack([reach * np.cos(turn), reach * np.sin(turn), np.zeros(16)])
+        around = np.concatenate([axis + ring + [0.0, 0.0, dz] for dz in (-half, half)])
+        sheet = self.sheet_point(np.array([0.0, self.pipe_centre])) - centre
+        ends = np.array([[0.0, dl, dz] for dl in (-1.0, 1.0) for dz in (-1.0, 1.0)])
+        corners = np.concatenate([around, sheet + ends * [0.0, math.pi * R, half]])
+        return fit_camera(axis, azimuth, corners)
+
     # ------------------------------------------------------------------ static scene
 
     def build(self) -> None:
@@ -136,12 +201,10 @@ class Scene:
         self.root.set_transform(homogeneous(np.eye(3), -centre))
         for node in ("/Background", "/Grid", "/Axes"):
             self.vis[node].set_property("visible", False)
-        # the orbit camera looks at the origin; fit the picture into its 75 degree field of
-        # view (4:3) with a margin. Its position is in three.js axes (x, z, -y).
-        fov = math.tan(math.radians(37.5))
-        half_width = centre[1] + R + 0.45
-        distance = 1.2 * max(half_width / (fov * 4.0 / 3.0), 0.5 * self.pipe_length / fov)
-        camera = np.array([distance * math.cos(0.15), -distance * math.sin(0.15), 0.1])
+        # the orbit camera looks at the origin (the middle of the picture); it sees the
+        # pipe from the side of the inlets (not one of them edge-on), and everything fits
+        # into its field of view. Its position is in three.js axes (x, z, -y).
+        camera = self.camera_position()
         self.vis["/Cameras/default/rotated/<object>"].set_property(
             "position", [float(camera[0]), float(camera[2]), float(-camera[1])]
         )

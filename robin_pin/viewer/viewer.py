@@ -35,9 +35,11 @@ from robin_pin.kinematics import check_vector, frame_id
 from robin_pin.model import EXTREMAL_FRAMES, default_parameters
 from robin_pin.objective import Objective, ObjectiveTerms
 from robin_pin.plant import Inlet
+from robin_pin.ui.session import JogSession
 from robin_pin.viewer._meshcat import MeshcatVisualizer, meshcat
 from robin_pin.viewer.animation import keyframes
 from robin_pin.viewer.channel import ANSWER, ANSWER_TIMEOUT, Channel
+from robin_pin.viewer.console import Console
 from robin_pin.viewer.process import MeshcatServer, ViewerError
 from robin_pin.viewer.scene import Scene
 
@@ -158,6 +160,7 @@ class RobinViewer:
         self._own_server = server is None
         self._closed = False
         self._channel: Channel | None = None
+        self._consoles: list[Console] = []
         if server is not None and not server.alive:
             raise ViewerError(f"the MeshCat server (pid {server.pid}) is not running")
         self.server = MeshcatServer() if server is None else server
@@ -352,14 +355,32 @@ class RobinViewer:
         path.write_text(self.static_html(), encoding="utf-8")
         return path
 
+    # ------------------------------------------------------------------ console
+
+    def console(
+        self, session: JogSession, *, verbose: bool = True, open_browser: bool = False
+    ) -> Console:
+        """The operator's console page of this scene for a keyboard JOG ``session``
+        (:class:`~robin_pin.viewer.console.Console`: give it to the JOG's keyboard as its
+        ``remote``); closed with the viewer. ``verbose`` prints its URL, ``open_browser``
+        opens it."""
+        if self._closed:
+            raise ViewerError("the viewer is closed")
+        console = Console(self, session, verbose=verbose, open_browser=open_browser)
+        self._consoles.append(console)
+        return console
+
     # ------------------------------------------------------------------ lifetime
 
     def close(self) -> None:
-        """Disconnect, and end the server if this viewer started it. Idempotent."""
+        """Disconnect (its consoles too), and end the server if this viewer started it.
+        Idempotent."""
         atexit.unregister(self.close)
         if self._closed:
             return
         self._closed = True
+        for console in self._consoles:
+            console.close()
         if self._channel is not None:
             self._channel.close()
         if self._own_server:
