@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import robin_pin
+from robin_pin.weld import load_weld_scenario
 
 
 @pytest.fixture(scope="session")
@@ -21,6 +22,12 @@ def conventional_robot():
 @pytest.fixture(scope="session")
 def alternative_robot():
     return robin_pin.load("alternative")
+
+
+@pytest.fixture(scope="session")
+def welds():
+    """The shipped weld scenario (robin_pin/scenarios/welds.toml), loaded once."""
+    return load_weld_scenario("welds")
 
 
 @pytest.fixture

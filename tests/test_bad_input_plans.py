@@ -68,11 +68,6 @@ def edit(text: str, old: str, new: str) -> str:
 
 
 @pytest.fixture(scope="module")
-def welds():
-    return load_weld_scenario("welds")
-
-
-@pytest.fixture(scope="module")
 def robot(welds):
     return welds.scenario.load_robot()
 

@@ -45,11 +45,6 @@ def wrap(x, period):
 
 
 @pytest.fixture(scope="module")
-def welds():
-    return load_weld_scenario("welds")
-
-
-@pytest.fixture(scope="module")
 def robot(welds):
     return welds.scenario.load_robot()
 

@@ -34,7 +34,6 @@ from robin_pin.weld import (
     format_report,
     inspect_weld,
     inspection_report,
-    load_weld_scenario,
     probe_footprint,
     weld_band,
     write_trajectory,
@@ -217,11 +216,6 @@ def test_band_cells_inside_an_inlet_are_blocked(welds, robot):
 
 
 # -- an inspection: the band against the probe body in 3D --------------------------------------
-@pytest.fixture(scope="module")
-def welds():
-    return load_weld_scenario("welds")
-
-
 @pytest.fixture(scope="module")
 def robot(welds):
     return welds.scenario.load_robot()
