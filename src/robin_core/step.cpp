@@ -1,10 +1,11 @@
 // The whole JOG step of a developed-view stack in one call (JogController's fast path):
 // Pinocchio's kinematics, the plan (jog.hpp), the 3D safety layer (dampers, the least
 // null-space change, the task share by bisection, the halt), the Newton corrector and the
-// joint acceleration limits, as robin_pin/jog.py and robin_pin/safety.py do them step by
-// step in their general path. The controller's held state stays in its numpy arrays (the
+// joint acceleration limits, as robin_pin/jog/general.py and robin_pin/safety/ do them step
+// by step in their general path. The controller's held state stays in its numpy arrays (the
 // kept reference, state and jogged coordinates; the safety layer's pair state, distances
-// and motion), which this core reads and writes in place.
+// and motion), which this core reads and writes in place; each successful step's result
+// goes into the output arrays (set_outputs).
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
